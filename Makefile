@@ -1,0 +1,28 @@
+# Two entry points for a fresh machine: `make reproduce` and `make test`.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+# torch is pinned before the project so pip takes the CPU wheel on disk instead of a CUDA build.
+TORCH_PIN ?= torch==2.13.0
+
+$(BIN)/activate:
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+.PHONY: install install-test reproduce test lint
+install: $(BIN)/activate
+	$(BIN)/pip install -q $(TORCH_PIN)
+	$(BIN)/pip install -q -e .
+
+install-test: $(BIN)/activate
+	$(BIN)/pip install -q $(TORCH_PIN)
+	$(BIN)/pip install -q -e '.[test]'
+
+reproduce: install
+	HF_HUB_OFFLINE=1 $(BIN)/sl3 reproduce --preset quick --out runs/reproduce-quick
+
+test: install-test
+	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest
+
+lint: install-test
+	$(BIN)/ruff check src tests benchmarks

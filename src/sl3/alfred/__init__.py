@@ -1,0 +1,1 @@
+"""sl3.alfred: ALFRED data records, loaders, validation, the learning view, and the symbolic simulator."""

@@ -1,0 +1,90 @@
+"""The `sl3` command line: `sl3 VERB [SUBVERB] ...`.
+
+Conventions for every sub-command: `--data DIR` and `--split NAME` wherever data is read, `--out PATH`
+wherever results are written; commands that print figures take `--json` and then print exactly one JSON
+object on stdout (logs and progress go to stderr). Exit code 0 on success, 2 for bad input or usage,
+1 for anything else.
+
+Each package contributes its verbs through a `register(subparsers)` function in its own `cli` module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+import traceback
+from typing import Any, Callable, Sequence
+
+from sl3.errors import DataError, UsageError
+
+# (module, attribute) of each verb group's register function; imported lazily so that `sl3 data`
+# does not pay for importing torch.
+_COMMAND_MODULES: tuple[str, ...] = (
+    "sl3.alfred.cli",
+    "sl3.segment.cli",
+    "sl3.models.cli",
+    "sl3.train.cli",
+    "sl3.evaluate.cli",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse exits 2 already; keep one clear line
+        self.print_usage(sys.stderr)
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sl3", description="(SL)^3: skill induction and planning with latent language.")
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
+    for name in _COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # that verb group is not built yet
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def emit(result: dict[str, Any], as_json: bool, render: Callable[[dict[str, Any]], str]) -> None:
+    """Print a command's figures: one JSON object on stdout with --json, else the readable form."""
+    if as_json:
+        sys.stdout.write(json.dumps(result, sort_keys=False) + "\n")
+    else:
+        sys.stdout.write(render(result).rstrip("\n") + "\n")
+    sys.stdout.flush()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.version:
+            from sl3 import __version__
+
+            print(__version__)
+            return 0
+        if not getattr(args, "func", None):
+            parser.print_help(sys.stderr)
+            return 2
+        rc = args.func(args)
+        return int(rc or 0)
+    except (UsageError, DataError) as exc:
+        print(f"sl3: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sl3: interrupted", file=sys.stderr)
+        return 1
+    except Exception as exc:  # anything else: say what, keep the traceback for bug reports
+        traceback.print_exc(file=sys.stderr)
+        print(f"sl3: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

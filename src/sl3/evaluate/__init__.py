@@ -1,0 +1,1 @@
+"""sl3.evaluate: offline, online and end-to-end evaluation; the report."""
