@@ -43,6 +43,7 @@ __all__ = [
     "load_layout",
     "load_split",
     "read_records",
+    "RawRecord",
 ]
 
 
@@ -62,9 +63,6 @@ def available_splits(data_dir: Path) -> list[str]:
 
 
 def split_file(data_dir: Path, split: str) -> Path:
-    if split == "valid_unseen":
-        # Held out by project rule: nothing in sl3 reads it for training, tuning or selection.
-        pass
     path = Path(data_dir) / f"{split}.jsonl.gz"
     if not path.exists():
         have = ", ".join(available_splits(Path(data_dir))) or "none"
@@ -72,8 +70,12 @@ def split_file(data_dir: Path, split: str) -> Path:
     return path
 
 
-def read_records(path: Path) -> Iterator[tuple[int, dict[str, Any] | None, str | None]]:
-    """Yield (line number, parsed object or None, JSON error or None) for each non-blank line.
+# (where, parsed object or None, (rule, detail) when it could not be parsed)
+RawRecord = tuple[str, "dict[str, Any] | None", "tuple[str, str] | None"]
+
+
+def read_records(path: Path) -> Iterator[tuple[int, dict[str, Any] | None, tuple[str, str] | None]]:
+    """Yield (line number, parsed object or None, (rule, detail) or None) for each non-blank line.
 
     Truncated or corrupt gzip files and empty files raise DataError naming the file.
     """
@@ -87,10 +89,10 @@ def read_records(path: Path) -> Iterator[tuple[int, dict[str, Any] | None, str |
                 try:
                     obj = json.loads(line)
                 except json.JSONDecodeError as exc:
-                    yield lineno, None, f"invalid JSON: {exc.msg} at column {exc.colno}"
+                    yield lineno, None, ("invalid_json", f"{exc.msg} at column {exc.colno}")
                     continue
                 if not isinstance(obj, dict):
-                    yield lineno, None, f"expected a JSON object, got {type(obj).__name__}"
+                    yield lineno, None, ("invalid_json", f"expected a JSON object, got {type(obj).__name__}")
                     continue
                 yield lineno, obj, None
     except EOFError as exc:
@@ -103,9 +105,7 @@ def read_records(path: Path) -> Iterator[tuple[int, dict[str, Any] | None, str |
         raise DataError(f"{path}: empty file (no trajectories)")
 
 
-def validate_records(
-    records: Iterator[tuple[str, dict[str, Any] | None, str | None]], strict: bool = False
-) -> LoadResult:
+def validate_records(records: Iterator[RawRecord], strict: bool = False) -> LoadResult:
     """Turn (where, object, parse error) triples into a LoadResult, applying every validation rule.
 
     With strict=True the first problem raises DataError (exit code 2 at the CLI).
@@ -123,7 +123,8 @@ def validate_records(
 
     for where, obj, err in records:
         if obj is None:
-            report(Problem(where, "", "invalid_json", err or ""))
+            rule, detail = err or ("invalid_json", "")
+            report(Problem(where, "", rule, detail))
             continue
         task_id = str(obj.get("task_id", ""))
         try:
@@ -158,7 +159,7 @@ def load_split(
     """
     path = split_file(Path(data_dir), split)
 
-    def gen() -> Iterator[tuple[str, dict[str, Any] | None, str | None]]:
+    def gen() -> Iterator[RawRecord]:
         for lineno, obj, err in read_records(path):
             if limit is not None and lineno > limit:
                 break

@@ -66,13 +66,7 @@ class Alignment:
 
     def segment_ids(self, b: int) -> list[int]:
         """Instruction index (0-based) of every action of demo b, length n_actions[b]."""
-        self._check(b)
-        n, m = int(self.n_actions[b]), int(self.n_instructions[b])
-        ends = [int(x) for x in self.starts[b, 1:m]] + [n]
-        ids: list[int] = []
-        for j, end in enumerate(ends):
-            ids.extend([j] * (end - len(ids)))
-        return ids
+        return boundaries_to_ids(self.boundaries(b), int(self.n_actions[b]))
 
     def _check(self, b: int) -> None:
         if not bool(self.feasible[b]):
@@ -156,7 +150,7 @@ def _forward(
             raise ValueError(f"scores has {scores.shape[0]} demos but n_actions has {B}")
         if N > N_s:
             raise ValueError(f"n_actions up to {N} but scores.shape[1] = {N_s}")
-        if int(m.max(initial=0) if B else 0) > M:
+        if B and int(m.max()) > M:
             raise ValueError(f"n_instructions up to {int(m.max())} but scores.shape[3] = {M}")
     else:
         if L is None:
@@ -164,9 +158,9 @@ def _forward(
         M = int(m.max()) if B else 0
     if L is None or L < 1:
         raise ValueError("max_len must be >= 1")
-    probe = source(0, min(1, N)) if N else None
-    dtype = probe.dtype if probe is not None and probe.is_floating_point() else torch.float32
-    device = probe.device if probe is not None else torch.device("cpu")
+    first = source(0, min(N, chunk_size or N)) if N else None  # the first chunk fixes dtype and device
+    dtype = first.dtype if first is not None and first.is_floating_point() else torch.float32
+    device = first.device if first is not None else torch.device("cpu")
     n, m = n.to(device), m.to(device)
 
     # alpha[:, L + t, j]: best / total score of the first t actions aligned to the first j instructions.
@@ -180,7 +174,7 @@ def _forward(
     tail = torch.full((B, L, L, M), NEG_INF, dtype=dtype, device=device)
     for c0 in range(0, N, chunk):
         c1 = min(N, c0 + chunk)
-        rows = source(c0, c1)
+        rows = first if c0 == 0 else source(c0, c1)
         if rows.shape != (B, c1 - c0, L, M):
             raise ValueError(f"score rows {c0}:{c1} have shape {tuple(rows.shape)}, expected {(B, c1 - c0, L, M)}")
         buf = torch.cat([tail, rows.to(dtype)], dim=1)  # starts k in [c0 - L, c1) at index k - c0 + L

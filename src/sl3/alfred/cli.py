@@ -1,0 +1,103 @@
+"""`sl3 data ...`: stats, convert, split (and `sl3 sim ...` when the simulator is present)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+from typing import Any
+
+from sl3.errors import UsageError
+
+
+def add_data_args(p: argparse.ArgumentParser, split: bool = True, default_split: str = "train") -> None:
+    """--data and --split, the same for every command that reads ALFRED."""
+    p.add_argument("--data", metavar="DIR", help="ALFRED data directory (default: $SL3_DATA or ../shared/data/alfred)")
+    if split:
+        p.add_argument("--split", default=default_split, help=f"split to read (default: {default_split})")
+    p.add_argument("--strict", action="store_true", help="stop (exit 2) at the first bad record instead of skipping it")
+    p.add_argument("--limit", type=int, default=None, metavar="N", help="read only the first N trajectories")
+
+
+def register(sub: Any) -> None:
+    data = sub.add_parser("data", help="ALFRED data: stats, convert, split")
+    dsub = data.add_subparsers(dest="data_verb", metavar="SUBVERB", parser_class=type(data))
+    data.set_defaults(func=lambda a: (data.print_help(sys.stderr), 2)[1])
+
+    st = dsub.add_parser("stats", help="figures of a split")
+    add_data_args(st)
+    st.add_argument("--json", action="store_true", help="print one JSON object")
+    st.set_defaults(func=_stats)
+
+    cv = dsub.add_parser("convert", help="write the compact form from ALFRED's official json_2.1.0 tree")
+    cv.add_argument("official_dir", metavar="OFFICIAL_DIR")
+    cv.add_argument("out_dir", metavar="OUT_DIR")
+    cv.add_argument("--splits", nargs="*", default=None, help="splits to convert (default: all found)")
+    cv.add_argument("--layouts-from", default=None, metavar="DIR",
+                    help="copy layouts/ and constants.json from DIR beside the converted splits")
+    cv.add_argument("--json", action="store_true")
+    cv.set_defaults(func=_convert)
+
+    sp = dsub.add_parser("split", help="write a seeded annotated/unannotated/dev manifest of train")
+    add_data_args(sp)
+    sp.add_argument("--fraction", type=float, default=0.1, help="annotated fraction (0.01 .. 1.0)")
+    sp.add_argument("--dev-fraction", type=float, default=0.1, help="fraction of floor plans held out as dev")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--out", required=True, metavar="PATH", help="manifest JSON to write")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=_split)
+
+    try:
+        sim_cli = importlib.import_module("sl3.alfred.sim_cli")
+    except ModuleNotFoundError as exc:
+        if exc.name != "sl3.alfred.sim_cli":
+            raise
+    else:
+        sim_cli.register_sim(sub)
+
+
+def load_from_args(args: argparse.Namespace, split: str | None = None):  # noqa: ANN201
+    from sl3.alfred.data import load_split
+    from sl3.alfred.paths import resolve_data_dir
+
+    data_dir = resolve_data_dir(args.data)
+    return data_dir, load_split(data_dir, split or args.split, strict=args.strict, limit=args.limit, verbose=True)
+
+
+def _stats(args: argparse.Namespace) -> int:
+    from sl3.alfred.stats import render_stats, split_stats
+    from sl3.cli import emit
+
+    _, result = load_from_args(args)
+    emit(split_stats(result, args.split), args.json, render_stats)
+    return 0
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from sl3.alfred.official import convert
+    from sl3.cli import emit
+
+    src = Path(args.official_dir)
+    if not src.exists():
+        raise UsageError(f"{src} does not exist")
+    counts = convert(src, args.out_dir, args.splits, Path(args.layouts_from) if args.layouts_from else None)
+    emit({"out_dir": str(args.out_dir), "trajectories": counts}, args.json,
+         lambda r: "\n".join(f"wrote {r['out_dir']}/{k}.jsonl.gz: {v} trajectories" for k, v in r["trajectories"].items()))
+    return 0
+
+
+def _split(args: argparse.Namespace) -> int:
+    from sl3.alfred.demos import build_demonstrations, make_manifest
+    from sl3.cli import emit
+
+    if args.split == "valid_unseen":
+        raise UsageError("valid_unseen is held out: splits are made from train")
+    _, result = load_from_args(args)
+    m = make_manifest(build_demonstrations(result.trajectories), args.fraction, args.seed, args.dev_fraction)
+    m.save(args.out)
+    res = {"out": args.out, "annotated": len(m.annotated), "unannotated": len(m.unannotated), "dev": len(m.dev),
+           "dev_floor_plans": list(m.dev_floor_plans)}
+    emit(res, args.json, lambda r: (f"wrote {r['out']}: {r['annotated']} annotated, {r['unannotated']} unannotated, "
+                                     f"{r['dev']} dev ({len(r['dev_floor_plans'])} floor plans)"))
+    return 0

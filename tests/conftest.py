@@ -1,0 +1,58 @@
+"""Shared fixtures: the real ALFRED data directory and small slices of it."""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import pytest
+
+from sl3.alfred.paths import default_data_dir
+
+DATA = default_data_dir()
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    return f"sl3 data: {DATA} ({'found' if DATA.is_dir() else 'MISSING'})"
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    if not (DATA / "train.jsonl.gz").exists():
+        pytest.fail(f"ALFRED data not found at {DATA}; set SL3_DATA")
+    return DATA
+
+
+@pytest.fixture(scope="session")
+def train_lines(data_dir: Path) -> list[str]:
+    """60 raw lines of train.jsonl.gz, every 110th (the file is grouped by task type, so this covers all 7),
+    for crafting small data directories."""
+    out = []
+    with gzip.open(data_dir / "train.jsonl.gz", "rt") as f:
+        for i, line in enumerate(f):
+            if i % 110 == 0:
+                out.append(line)
+            if len(out) == 60:
+                break
+    return out
+
+
+@pytest.fixture(scope="session")
+def train_full(data_dir: Path):  # noqa: ANN201
+    from sl3.alfred.data import load_split
+
+    return load_split(data_dir, "train")
+
+
+def write_split(tmp: Path, split: str, objs_or_lines: list, data_dir: Path | None = None) -> Path:
+    """Write a tiny data directory with one split (and links to the real layouts/constants)."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    with gzip.open(tmp / f"{split}.jsonl.gz", "wt") as f:
+        for o in objs_or_lines:
+            f.write(o if isinstance(o, str) else json.dumps(o) + "\n")
+    if data_dir is not None:
+        for name in ("layouts", "constants.json"):
+            if not (tmp / name).exists():
+                (tmp / name).symlink_to(data_dir / name)
+    return tmp
