@@ -39,7 +39,7 @@ def train_lines(data_dir: Path) -> list[str]:
 
 
 @pytest.fixture(scope="session")
-def train_full(data_dir: Path):  # noqa: ANN201
+def train_full(data_dir: Path):
     from sl3.alfred.data import load_split
 
     return load_split(data_dir, "train")

@@ -15,7 +15,8 @@ import importlib
 import json
 import sys
 import traceback
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from sl3.errors import DataError, UsageError
 
@@ -80,7 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("sl3: interrupted", file=sys.stderr)
         return 1
-    except Exception as exc:  # anything else: say what, keep the traceback for bug reports
+    except Exception as exc:  # anything else: say what, keep the traceback for bug reports  # noqa: BLE001
         traceback.print_exc(file=sys.stderr)
         print(f"sl3: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import gzip
+import itertools
 import json
 from pathlib import Path
 
@@ -58,36 +59,36 @@ def test_records_are_immutable(train_lines: list[str]) -> None:
 
 
 def _mutations() -> dict[str, callable]:
-    def unknown_action(d):  # noqa: ANN001, ANN202
+    def unknown_action(d):
         d["low_actions"][0]["action"] = "Teleport"
 
-    def missing_object(d):  # noqa: ANN001, ANN202
+    def missing_object(d):
         a = next(a for a in d["low_actions"] if "objectId" in a)
         del a["objectId"]
 
-    def missing_recep(d):  # noqa: ANN001, ANN202
+    def missing_recep(d):
         a = next(a for a in d["low_actions"] if a["action"] == "PutObject")
         del a["receptacleObjectId"]
 
-    def non_monotonic(d):  # noqa: ANN001, ANN202
+    def non_monotonic(d):
         d["low_actions"][-1]["high_idx"] = 0
 
-    def coverage(d):  # noqa: ANN001, ANN202
+    def coverage(d):
         k = max(a["high_idx"] for a in d["low_actions"])
         for a in d["low_actions"]:
             if a["high_idx"] == k:
                 a["high_idx"] = k - 1
 
-    def bad_shape(d):  # noqa: ANN001, ANN202
+    def bad_shape(d):
         del d["scene"]
 
-    def unknown_subgoal(d):  # noqa: ANN001, ANN202
+    def unknown_subgoal(d):
         d["high_pddl"][0]["action"] = "Fly"
 
-    def no_actions(d):  # noqa: ANN001, ANN202
+    def no_actions(d):
         d["low_actions"] = []
 
-    def no_anns(d):  # noqa: ANN001, ANN202
+    def no_anns(d):
         d["anns"] = []
 
     return {
@@ -165,7 +166,7 @@ def test_high_idx_rule_property(train_lines: list[str], seq: list[int]) -> None:
     obj["low_actions"] = [{"high_idx": h, "action": "MoveAhead"} for h in seq]
     t = trajectory_from_dict(obj)
     rules = {p.rule for p in check_trajectory(t, "x")}
-    ok_steps = seq[0] == 0 and all(b - a in (0, 1) for a, b in zip(seq, seq[1:]))
+    ok_steps = seq[0] == 0 and all(b - a in (0, 1) for a, b in itertools.pairwise(seq))
     covers = set(seq) == set(range(k))
     assert ("high_idx_not_monotonic" not in rules) == ok_steps
     assert ("high_idx_coverage" not in rules) == covers

@@ -13,7 +13,7 @@ from sl3.errors import DataError, UsageError
 
 
 @pytest.fixture(scope="module")
-def demos(train_lines: list[str]):  # noqa: ANN201
+def demos(train_lines: list[str]):
     return build_demonstrations(trajectory_from_dict(json.loads(x)) for x in train_lines)
 
 

@@ -57,7 +57,7 @@ def register(sub: Any) -> None:
         sim_cli.register_sim(sub)
 
 
-def load_from_args(args: argparse.Namespace, split: str | None = None):  # noqa: ANN201
+def load_from_args(args: argparse.Namespace, split: str | None = None):
     from sl3.alfred.data import load_split
     from sl3.alfred.paths import resolve_data_dir
 

@@ -10,10 +10,11 @@ import json
 import sys
 import zlib
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +37,7 @@ __all__ = [
     "LowAction",
     "ObjectPose",
     "Pose",
+    "RawRecord",
     "Subgoal",
     "Trajectory",
     "available_splits",
@@ -43,7 +45,6 @@ __all__ = [
     "load_layout",
     "load_split",
     "read_records",
-    "RawRecord",
 ]
 
 
@@ -192,7 +193,7 @@ def _load_layout_cached(data_dir: str, floor_plan: str) -> Layout:
         raise DataError(f"layout for {floor_plan} not found: {npy} does not exist")
     try:
         nav = np.load(npy)
-    except Exception as exc:  # numpy raises several types for bad files
+    except Exception as exc:  # numpy raises several types for bad files  # noqa: BLE001
         raise DataError(f"{npy}: not a readable .npy array ({exc})") from None
     if nav.ndim != 2 or nav.shape[1] != 2:
         raise DataError(f"{npy}: expected an array of shape (P, 2), got {nav.shape}")

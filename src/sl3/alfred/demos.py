@@ -9,9 +9,10 @@ from __future__ import annotations
 import hashlib
 import json
 import random
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 from sl3.alfred.language import navigation_description
 from sl3.alfred.records import LowAction, Trajectory
@@ -108,7 +109,7 @@ class Manifest:
         }
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "Manifest":
+    def from_json(cls, d: dict[str, Any]) -> Manifest:
         return cls(
             seed=int(d["seed"]),
             fraction=float(d["fraction"]),
@@ -128,7 +129,7 @@ class Manifest:
         tmp.replace(path)
 
     @classmethod
-    def load(cls, path: Path | str) -> "Manifest":
+    def load(cls, path: Path | str) -> Manifest:
         try:
             return cls.from_json(json.loads(Path(path).read_text()))
         except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
@@ -157,7 +158,7 @@ def make_manifest(
         raise UsageError(f"dev fraction must be in [0, 1), got {dev_fraction}")
     rng = random.Random(seed)
     plans = sorted({d.floor_plan for d in demos}, key=lambda p: (len(p), p))
-    n_dev = int(round(dev_fraction * len(plans)))
+    n_dev = round(dev_fraction * len(plans))
     if dev_fraction > 0 and len(plans) > 1:
         n_dev = max(1, min(n_dev, len(plans) - 1))
     dev_plans = tuple(sorted(rng.sample(plans, n_dev)))
@@ -166,7 +167,7 @@ def make_manifest(
     rest = [d.demo_id for d in demos if d.floor_plan not in dev_set]
     order = sorted(rest)
     rng.shuffle(order)
-    n_ann = max(1, int(round(fraction * len(order)))) if order else 0
+    n_ann = max(1, round(fraction * len(order))) if order else 0
     annotated = tuple(sorted(order[:n_ann]))
     unannotated = tuple(sorted(order[n_ann:]))
     return Manifest(

@@ -207,4 +207,4 @@ def navigation_description(subgoal: Subgoal) -> str:
 
 
 def is_navigation_description(text: str) -> bool:
-    return text.startswith("Go to the ") or text.startswith("Find the ")
+    return text.startswith(("Go to the ", "Find the "))

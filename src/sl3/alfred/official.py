@@ -6,8 +6,9 @@ from __future__ import annotations
 import gzip
 import json
 import shutil
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from sl3.alfred.data import LoadResult, RawRecord, validate_records
 from sl3.errors import DataError
@@ -101,8 +102,7 @@ def load_official(official_dir: Path | str, split: str, strict: bool = False) ->
     """Load and validate one split of the official tree into the same records as the compact loader."""
 
     def gen() -> Iterator[RawRecord]:
-        for where, obj, err in iter_official(Path(official_dir), split):
-            yield where, obj, err
+        yield from iter_official(Path(official_dir), split)
 
     return validate_records(gen(), strict=strict)
 

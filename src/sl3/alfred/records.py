@@ -5,8 +5,9 @@ Both loaders (compact `SPLIT.jsonl.gz` and the official `json_2.1.0` tree) produ
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 
 class FrozenDict(dict):  # type: ignore[type-arg]
