@@ -65,7 +65,7 @@ def minilm_dir() -> Path:
 @contextlib.contextmanager
 def _offline_quiet():
     """Never touch the network, and silence 'newly initialised weights' notices we expect."""
-    from transformers.utils import logging as hf_logging  # noqa: PLC0415
+    from transformers.utils import logging as hf_logging
 
     old = os.environ.get("HF_HUB_OFFLINE")
     os.environ["HF_HUB_OFFLINE"] = "1"
@@ -115,7 +115,11 @@ class Backbone(nn.Module):
 
     @staticmethod
     def _inputs(
-        embed, input_ids: Tensor, attention_mask: Tensor, extra_embeds: Tensor | None, extra_mask: Tensor | None
+        embed,
+        input_ids: Tensor,
+        attention_mask: Tensor,
+        extra_embeds: Tensor | None,
+        extra_mask: Tensor | None,
     ) -> tuple[Tensor, Tensor]:
         x = embed(input_ids)
         mask = attention_mask.bool()
@@ -181,7 +185,10 @@ class _DecoderLayer(nn.Module):
         if p == 0 or t == 1:
             x = x + self.drop(self.self_attn(h, k, v, None, causal=(p == 0 and t > 1)))
         else:
-            causal = torch.arange(p + t, device=x.device)[None, :] <= (p + torch.arange(t, device=x.device))[:, None]
+            causal = (
+                torch.arange(p + t, device=x.device)[None, :]
+                <= (p + torch.arange(t, device=x.device))[:, None]
+            )
             x = x + self.drop(self.self_attn(h, k, v, causal))
         x = x + self.drop(self.cross_attn(self.ln2(x), cross[0], cross[1], mem_mask))
         x = x + self.drop(self.ff(self.ln3(x)))
@@ -230,7 +237,9 @@ class TinyBackbone(Backbone):
     def encode(self, input_ids, attention_mask, extra_embeds=None, extra_mask=None) -> Memory:
         x, mask = self._inputs(self.tok, input_ids, attention_mask, extra_embeds, extra_mask)
         if x.shape[1] > self.max_positions:
-            raise UsageError(f"tiny backbone: source length {x.shape[1]} > max_positions {self.max_positions}")
+            raise UsageError(
+                f"tiny backbone: source length {x.shape[1]} > max_positions {self.max_positions}"
+            )
         x = self.drop(x + self.enc_pos(torch.arange(x.shape[1], device=x.device))[None])
         return Memory(self.encoder(x, src_key_padding_mask=~mask), mask)
 
@@ -285,7 +294,7 @@ class MiniLMBackbone(Backbone):
 
     @classmethod
     def create(cls, pretrained: bool) -> MiniLMBackbone:
-        from transformers import BertConfig, BertLMHeadModel, BertModel  # noqa: PLC0415
+        from transformers import BertConfig, BertLMHeadModel, BertModel
 
         path = str(minilm_dir())
         with _offline_quiet():
@@ -294,12 +303,14 @@ class MiniLMBackbone(Backbone):
                 dec = BertLMHeadModel.from_pretrained(path, is_decoder=True, add_cross_attention=True)
             else:
                 enc = BertModel(BertConfig.from_pretrained(path), add_pooling_layer=False)
-                dec = BertLMHeadModel(BertConfig.from_pretrained(path, is_decoder=True, add_cross_attention=True))
+                dec = BertLMHeadModel(
+                    BertConfig.from_pretrained(path, is_decoder=True, add_cross_attention=True)
+                )
         return cls(enc, dec)
 
     @classmethod
     def from_structure(cls, directory: Path) -> MiniLMBackbone:
-        from transformers import BertConfig, BertLMHeadModel, BertModel  # noqa: PLC0415
+        from transformers import BertConfig, BertLMHeadModel, BertModel
 
         d = Path(directory) / STRUCTURE_DIR
         with _offline_quiet():
@@ -347,7 +358,9 @@ class HFSeq2SeqBackbone(Backbone):
         self.vocab_size = int(model.get_output_embeddings().weight.shape[0])
         scale = getattr(cfg, "scale_decoder_outputs", None)
         if scale is None:  # transformers 4.x: T5 scales when the output layer is tied
-            scale = cfg.model_type in ("t5", "mt5", "umt5") and bool(getattr(cfg, "tie_word_embeddings", True))
+            scale = cfg.model_type in ("t5", "mt5", "umt5") and bool(
+                getattr(cfg, "tie_word_embeddings", True)
+            )
         self._scale = self.d_model**-0.5 if scale else 1.0
         self._ck = _cache_kwarg(model.get_decoder())
 
@@ -358,7 +371,7 @@ class HFSeq2SeqBackbone(Backbone):
 
     @classmethod
     def create(cls, path: str, pretrained: bool) -> HFSeq2SeqBackbone:
-        from transformers import AutoConfig, AutoModelForSeq2SeqLM  # noqa: PLC0415
+        from transformers import AutoConfig, AutoModelForSeq2SeqLM
 
         if not Path(path).is_dir():
             raise UsageError(f"backbone hf:{path}: not a local directory (nothing is downloaded)")
@@ -371,7 +384,7 @@ class HFSeq2SeqBackbone(Backbone):
 
     @classmethod
     def from_structure(cls, directory: Path) -> HFSeq2SeqBackbone:
-        from transformers import AutoConfig, AutoModelForSeq2SeqLM  # noqa: PLC0415
+        from transformers import AutoConfig, AutoModelForSeq2SeqLM
 
         with _offline_quiet():
             cfg = AutoConfig.from_pretrained(str(Path(directory) / STRUCTURE_DIR))
@@ -385,14 +398,16 @@ class HFSeq2SeqBackbone(Backbone):
 
     def encode(self, input_ids, attention_mask, extra_embeds=None, extra_mask=None) -> Memory:
         enc = self.model.get_encoder()
-        x, mask = self._inputs(enc.get_input_embeddings(), input_ids, attention_mask, extra_embeds, extra_mask)
+        x, mask = self._inputs(
+            enc.get_input_embeddings(), input_ids, attention_mask, extra_embeds, extra_mask
+        )
         out = enc(inputs_embeds=x, attention_mask=mask.long())
         return Memory(out.last_hidden_state, mask)
 
     def decode(self, memory, inputs_embeds=None, input_ids=None, cache=None, use_cache=False):
         x = self._decoder_inputs(inputs_embeds, input_ids)
         if use_cache and cache is None:
-            from transformers import DynamicCache, EncoderDecoderCache  # noqa: PLC0415
+            from transformers import DynamicCache, EncoderDecoderCache
 
             cache = EncoderDecoderCache(DynamicCache(), DynamicCache())
         kwargs = {self._ck: cache}
@@ -421,7 +436,7 @@ def build_tokenizer(cfg: BackboneConfig, texts=None) -> TextTokenizer:
         if texts is None:
             raise UsageError("backbone 'tiny' needs training texts to build its word vocabulary")
         return WordTokenizer.build(texts, cfg.vocab_min_count, cfg.vocab_max_size)
-    from transformers import AutoConfig, AutoTokenizer  # noqa: PLC0415
+    from transformers import AutoConfig, AutoTokenizer
 
     path = str(minilm_dir()) if cfg.kind == "minilm" else cfg.kind[3:]
     with _offline_quiet():
@@ -438,7 +453,9 @@ def build_backbone(cfg: BackboneConfig, tokenizer: TextTokenizer, saved_dir: Pat
     if cfg.kind == "tiny":
         return TinyBackbone(cfg, tokenizer.vocab_size, tokenizer.pad_id)
     if cfg.kind == "minilm":
-        return MiniLMBackbone.from_structure(saved_dir) if saved_dir else MiniLMBackbone.create(cfg.pretrained)
+        return (
+            MiniLMBackbone.from_structure(saved_dir) if saved_dir else MiniLMBackbone.create(cfg.pretrained)
+        )
     if saved_dir:
         return HFSeq2SeqBackbone.from_structure(saved_dir)
     return HFSeq2SeqBackbone.create(cfg.kind[3:], cfg.pretrained)
@@ -450,4 +467,3 @@ def count_parameters(module: nn.Module) -> int:
     for p in module.parameters():
         seen[id(p)] = p.numel()
     return sum(seen.values())
-

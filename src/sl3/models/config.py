@@ -40,7 +40,9 @@ class BackboneConfig:
         if self.kind not in ("tiny", "minilm") and not self.kind.startswith("hf:"):
             raise UsageError(f"backbone kind {self.kind!r}: expected 'tiny', 'minilm' or 'hf:PATH'")
         if self.kind == "tiny" and self.d_model % self.n_heads:
-            raise UsageError(f"tiny backbone: d_model {self.d_model} is not a multiple of n_heads {self.n_heads}")
+            raise UsageError(
+                f"tiny backbone: d_model {self.d_model} is not a multiple of n_heads {self.n_heads}"
+            )
 
 
 @dataclass
@@ -101,7 +103,7 @@ def resolve_obs_dims(config: ExecutorConfig) -> ExecutorConfig:
     if config.obs_dim is not None and config.state_dim is not None:
         return config
     try:
-        from sl3.alfred import observation  # noqa: PLC0415 (owned by the simulator; may not exist yet)
+        from sl3.alfred import observation
     except ImportError as e:
         raise UsageError(
             "executor obs_dim/state_dim not set and sl3.alfred.observation is not importable; "

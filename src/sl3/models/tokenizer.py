@@ -135,7 +135,7 @@ class HFTokenizer:
 
     @classmethod
     def load(cls, directory: Path) -> HFTokenizer:
-        from transformers import AutoTokenizer  # noqa: PLC0415 (heavy import, only when needed)
+        from transformers import AutoTokenizer
 
         d = Path(directory) / HF_TOKENIZER_DIR
         meta = json.loads((d / "sl3_tokenizer.json").read_text())

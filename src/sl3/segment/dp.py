@@ -124,6 +124,28 @@ def _lengths(x: Tensor | list[int] | tuple[int, ...], name: str) -> Tensor:
     return t
 
 
+def _check_lengths(
+    scores: Scores, n_actions: Tensor | list[int], n_instructions: Tensor | list[int], L: int | None
+) -> tuple[Tensor, Tensor]:
+    n = _lengths(n_actions, "n_actions")
+    m = _lengths(n_instructions, "n_instructions")
+    if n.shape != m.shape:
+        raise ValueError(f"n_actions has {n.shape[0]} demos but n_instructions has {m.shape[0]}")
+    B = int(n.shape[0])
+    if isinstance(scores, Tensor):
+        if scores.shape[0] != B:
+            raise ValueError(f"scores has {scores.shape[0]} demos but n_actions has {B}")
+        if B and int(n.max()) > scores.shape[1]:
+            raise ValueError(f"n_actions up to {int(n.max())} but scores.shape[1] = {scores.shape[1]}")
+        if B and int(m.max()) > scores.shape[3]:
+            raise ValueError(f"n_instructions up to {int(m.max())} but scores.shape[3] = {scores.shape[3]}")
+    elif L is None:
+        raise ValueError("max_len is required when scores is a callable")
+    if L is None or L < 1:
+        raise ValueError("max_len must be >= 1")
+    return n, m
+
+
 def _forward(
     scores: Scores,
     n_actions: Tensor | list[int],
@@ -138,27 +160,14 @@ def _forward(
     is r such that the best segment for instruction j ending at i starts at k = i - L + r.
     """
     source, L = _as_source(scores, max_len)
-    n = _lengths(n_actions, "n_actions")
-    m = _lengths(n_instructions, "n_instructions")
-    if n.shape != m.shape:
-        raise ValueError(f"n_actions has {n.shape[0]} demos but n_instructions has {m.shape[0]}")
+    n, m = _check_lengths(scores, n_actions, n_instructions, L)
+    assert L is not None
     B = int(n.shape[0])
     N = int(n.max()) if B else 0
-    if isinstance(scores, Tensor):
-        N_s, M = int(scores.shape[1]), int(scores.shape[3])
-        if scores.shape[0] != B:
-            raise ValueError(f"scores has {scores.shape[0]} demos but n_actions has {B}")
-        if N > N_s:
-            raise ValueError(f"n_actions up to {N} but scores.shape[1] = {N_s}")
-        if B and int(m.max()) > M:
-            raise ValueError(f"n_instructions up to {int(m.max())} but scores.shape[3] = {M}")
-    else:
-        if L is None:
-            raise ValueError("max_len is required when scores is a callable")
-        M = int(m.max()) if B else 0
-    if L is None or L < 1:
-        raise ValueError("max_len must be >= 1")
-    first = source(0, min(N, chunk_size or N)) if N else None  # the first chunk fixes dtype and device
+    first = source(0, min(N, chunk_size or N)) if N else None  # the first chunk fixes dtype, device, M
+    M = int(first.shape[3]) if first is not None else 0
+    if B and int(m.max()) > M:
+        raise ValueError(f"n_instructions up to {int(m.max())} but the scores have {M} instruction columns")
     dtype = first.dtype if first is not None and first.is_floating_point() else torch.float32
     device = first.device if first is not None else torch.device("cpu")
     n, m = n.to(device), m.to(device)
@@ -199,6 +208,61 @@ def _forward(
     return score, backptr, n, m, L
 
 
+def _viterbi(
+    scores: Scores,
+    n: Tensor,
+    m: Tensor,
+    L: int,
+    chunk_size: int | None,
+) -> tuple[Tensor, Tensor, int]:
+    """Max-semiring DP in "push" order (start k sends its row S[:, k] to the ends k+1..k+L).
+
+    Same recursion as `_forward` but laid out for speed: the row S[:, k] is contiguous per demo and
+    the table column block it updates is too, so each step is two long element-wise passes. Returns
+    (alpha (B, N+1, M) with alpha[:, i, j] = best score of i actions on instructions 0..j, backpointers
+    or an empty tensor, M). Backpointers (start k of the best last segment) are kept only for callable
+    sources; for a tensor the backtrace recomputes the few argmaxes it needs from S.
+    """
+    source, _ = _as_source(scores, L)
+    B = int(n.shape[0])
+    N = int(n.max()) if B else 0
+    chunk = N if not chunk_size else max(1, int(chunk_size))
+    rows = source(0, min(N, chunk)) if N else torch.zeros((B, 0, L, 1))
+    M = int(rows.shape[3])
+    if B and int(m.max()) > M:
+        raise ValueError(f"n_instructions up to {int(m.max())} but the scores have {M} instruction columns")
+    dtype = rows.dtype if rows.is_floating_point() else torch.float32
+    device = rows.device
+    keep_bp = not isinstance(scores, Tensor)
+    acc = torch.full((B, N + 1, M), NEG_INF, dtype=dtype, device=device)
+    flat = acc.view(B, (N + 1) * M)
+    bp = torch.zeros((B, N + 1, M), dtype=torch.int32, device=device) if keep_bp else torch.empty(0)
+    bp_flat = bp.view(B, (N + 1) * M) if keep_bp else bp
+    src = torch.empty((B, M), dtype=dtype, device=device)  # alpha[k, j - 1] for j = 1..M
+    buf = torch.empty((B, L, M), dtype=dtype, device=device)  # preallocated: no allocation per step
+    c0 = 0
+    for k in range(N):
+        if k >= c0 + rows.shape[1]:
+            c0 = k
+            rows = source(c0, min(N, c0 + chunk)).to(dtype)
+        if rows.shape[0] != B or rows.shape[2:] != (L, M):
+            raise ValueError(f"score rows from {c0} have shape {tuple(rows.shape)}, expected (B={B}, C, {L}, {M})")
+        Lk = min(L, N - k)
+        src[:, 0] = 0.0 if k == 0 else NEG_INF  # alpha[k, 0]: zero instructions cover zero actions
+        src[:, 1:] = acc[:, k, : M - 1]
+        cand = buf[:, :Lk]
+        torch.add(rows[:, k - c0, :Lk], src[:, None, :], out=cand)
+        cand = cand.view(B, Lk * M)
+        view = flat[:, (k + 1) * M : (k + 1 + Lk) * M]  # alpha[k+1 .. k+Lk, 1..M], contiguous per demo
+        if keep_bp:
+            better = cand > view  # strict: ties keep the earliest start, like the backtrace below
+            view.copy_(torch.where(better, cand, view))
+            bp_flat[:, (k + 1) * M : (k + 1 + Lk) * M].masked_fill_(better, k)
+        else:
+            torch.maximum(view, cand, out=view)
+    return acc, bp, M
+
+
 def max_alignment(
     scores: Scores,
     n_actions: Tensor | list[int],
@@ -212,25 +276,51 @@ def max_alignment(
 
     scores: (B, N, L, M) tensor or callable (see the module docstring); n_actions, n_instructions: (B,).
     Infeasible demos get score -inf and starts -1; with strict=True they raise ValueError instead.
+    Ties go to the alignment whose last segments start earliest.
     """
     with torch.no_grad():
-        score, backptr, n, m, L = _forward(scores, n_actions, n_instructions, "max", max_len, chunk_size)
-        assert backptr is not None
-        B, M = backptr.shape[0], backptr.shape[2]
-        feasible = torch.isfinite(score) & (m >= 1)
+        _, L = _as_source(scores, max_len)
+        n, m = _check_lengths(scores, n_actions, n_instructions, L)
+        assert L is not None
+        acc, bp, M = _viterbi(scores, n, m, L, chunk_size)
+        device = acc.device
+        n, m = n.to(device), m.to(device)
+        B = int(n.shape[0])
+        ar = torch.arange(B, device=device)
+        score = torch.where(m >= 1, acc[ar, n, (m - 1).clamp_min(0)], torch.full((B,), NEG_INF, dtype=acc.dtype))
+        feasible = torch.isfinite(score)
         if strict and not bool(feasible.all()):
             bad = torch.nonzero(~feasible).flatten().tolist()
             raise ValueError(
                 f"no monotonic alignment for demos {bad[:10]}{'...' if len(bad) > 10 else ''}: each of "
                 f"the m instructions needs >= 1 action and each segment <= {L} actions"
             )
-        ar = torch.arange(B, device=backptr.device)
         pos, j = n.clone(), m.clone()
-        starts = torch.full((B, M), -1, dtype=torch.long, device=backptr.device)
+        starts = torch.full((B, M), -1, dtype=torch.long, device=device)
+        r = torch.arange(L, device=device)
+        if isinstance(scores, Tensor):  # flat views: 1-D gathers are much cheaper than 4-D indexing
+            S_flat = scores.contiguous().view(-1)
+            acc_flat = acc.view(-1)
+            sB, sN, sL = scores.shape[1] * L * M, L * M, M
+            aB, aN = acc.shape[1] * M, M
         for _ in range(M):  # instruction j's segment, from the last instruction back
             active = (j > 0) & feasible
             jj = (j - 1).clamp_min(0)
-            k = pos - L + backptr[ar, pos, jj]
+            if bp.numel():
+                k = bp[ar, pos, jj].long()
+            else:  # recompute argmax_k alpha[k, j - 1] + S[k, pos - k - 1, j - 1] along the path only
+                ks = pos[:, None] - L + r[None, :]  # (B, L), ascending: ties pick the earliest start
+                ok = ks >= 0
+                kc = ks.clamp_min(0)
+                prev = torch.where(
+                    (jj == 0)[:, None],
+                    torch.where(kc == 0, 0.0, NEG_INF).to(acc.dtype),
+                    acc_flat[ar[:, None] * aB + kc * aN + (jj - 1).clamp_min(0)[:, None]],
+                )
+                ls = (pos[:, None] - kc - 1).clamp(0, L - 1)
+                seg = S_flat[ar[:, None] * sB + kc * sN + ls * sL + jj[:, None]]
+                cand = torch.where(ok, prev + seg.to(acc.dtype), NEG_INF)
+                k = kc[ar, cand.argmax(dim=1)]
             starts[ar[active], jj[active]] = k[active]
             pos = torch.where(active, k, pos)
             j = torch.where(active, j - 1, j)

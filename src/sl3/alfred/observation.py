@@ -1,0 +1,199 @@
+"""Observations of the symbolic world, for models (fixed-shape tensors) and for people (one line of text).
+
+Per visible object (the K_max nearest, by horizontal distance, then objectId), OBJECT_FEATURES floats:
+  [0, C)          one-hot class over sl3.alfred.language.OBJECT_CLASSES (C = 116)
+  C + 0           horizontal distance / 1.5 m
+  C + 1, C + 2    sin, cos of the bearing (positive bearing = to the right of the heading)
+  C + 3           bearing / 45 degrees
+  C + 4           elevation / 45 degrees (positive = below the view centre)
+  C + 5 ...       flags: openable, open, toggleable, on, pickupable, receptacle, hot, cold, clean, dirty,
+                  sliced, static; then number of objects inside / 5
+State (STATE_FEATURES floats): one-hot class of the held object (C), holding flag, held hot/cold/clean/sliced,
+one-hot horizon over (-30, -15, 0, 15, 30, 45, 60), horizon / 60, sin and cos of the agent's rotation.
+The paper's executor embeds ResNet features of the frame (§4); ours is this symbolic channel.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sl3.alfred.language import OBJECT_CLASSES, class_words
+
+if TYPE_CHECKING:
+    from sl3.alfred.sim import World
+
+NUM_CLASSES = len(OBJECT_CLASSES)
+CLASS_INDEX = {c: i for i, c in enumerate(OBJECT_CLASSES)}
+FLAG_NAMES = (
+    "openable", "open", "toggleable", "on", "pickupable", "receptacle", "hot", "cold", "clean", "dirty",
+    "sliced", "static",
+)  # fmt: skip
+GEOMETRY = ("dist", "sin_bearing", "cos_bearing", "bearing", "elevation")
+OBJECT_FEATURES = NUM_CLASSES + len(GEOMETRY) + len(FLAG_NAMES) + 1
+HORIZONS = (-30, -15, 0, 15, 30, 45, 60)
+HELD_FLAGS = ("hot", "cold", "clean", "sliced")
+STATE_FEATURES = NUM_CLASSES + 1 + len(HELD_FLAGS) + len(HORIZONS) + 1 + 2
+MAX_OBJECTS = 40
+_G = NUM_CLASSES  # first geometry column
+_F = NUM_CLASSES + len(GEOMETRY)  # first flag column
+_N = _F + len(FLAG_NAMES)  # contents column
+
+
+def _flags(world: World, i: int) -> list[float]:
+    o = world.objects[i]
+    return [
+        float(o.openable), float(o.is_open), float(o.toggleable), float(o.is_on), float(not o.static),
+        float(o.receptacle), float(o.hot), float(o.cold), float(o.clean), float(o.is_dirty), float(o.is_sliced),
+        float(o.static),
+    ]  # fmt: skip
+
+
+def visible_order(world: World) -> list[int]:
+    """Indices of the visible objects the observation lists: nearest first, at most MAX_OBJECTS."""
+    v = world.view()
+    idx = np.flatnonzero(v.visible)
+    order = sorted(idx.tolist(), key=lambda i: (round(float(v.dist[i]), 6), world.objects[i].object_id))
+    return order[:MAX_OBJECTS]
+
+
+COMPACT_OBJECT = len(GEOMETRY) + len(FLAG_NAMES) + 1  # object row without the one-hot class
+COMPACT_STATE = 8  # held class index (-1 none), hot, cold, clean, sliced, horizon, rotation, 0
+
+
+def observe_compact(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The observation in the cache's compact form: class indices int16 (k,), rows float32
+    (k, COMPACT_OBJECT) = feature columns C.. of the k listed objects, state float32 (COMPACT_STATE,)."""
+    v = world.view()
+    order = visible_order(world)
+    cls = np.zeros(len(order), dtype=np.int16)
+    rows = np.zeros((len(order), COMPACT_OBJECT), dtype=np.float32)
+    for k, i in enumerate(order):
+        o = world.objects[i]
+        cls[k] = CLASS_INDEX.get(o.cls, 0)
+        b = math.radians(float(v.bearing[i]))
+        rows[k, :5] = (float(v.dist[i]) / 1.5, math.sin(b), math.cos(b), float(v.bearing[i]) / 45.0,
+                       float(v.elevation[i]) / 45.0)  # fmt: skip
+        rows[k, 5 : 5 + len(FLAG_NAMES)] = _flags(world, i)
+        rows[k, -1] = len(o.contents) / 5.0
+    st = np.zeros(COMPACT_STATE, dtype=np.float32)
+    held = world.held_object()
+    st[0] = CLASS_INDEX[held.cls] if held is not None else -1
+    if held is not None:
+        st[1:5] = (float(held.hot), float(held.cold), float(held.clean), float(held.is_sliced))
+    st[5], st[6] = world.pose.horizon, world.pose.rotation
+    return cls, rows, st
+
+
+def expand_objects(
+    cls: np.ndarray, rows: np.ndarray, k_max: int = MAX_OBJECTS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Compact object rows -> obs_feats float32 (k_max, F), obs_mask bool (k_max,)."""
+    feats = np.zeros((k_max, OBJECT_FEATURES), dtype=np.float32)
+    mask = np.zeros(k_max, dtype=bool)
+    k = min(len(cls), k_max)
+    feats[np.arange(k), cls[:k].astype(np.int64)] = 1.0
+    feats[:k, NUM_CLASSES:] = rows[:k]
+    mask[:k] = True
+    return feats, mask
+
+
+def expand_states(st: np.ndarray) -> np.ndarray:
+    """Compact states float32 (T, COMPACT_STATE) -> state_feats float32 (T, S)."""
+    st = np.asarray(st, dtype=np.float32).reshape(-1, COMPACT_STATE)
+    out = np.zeros((len(st), STATE_FEATURES), dtype=np.float32)
+    t = np.arange(len(st))
+    has = st[:, 0] >= 0
+    out[t[has], st[has, 0].astype(np.int64)] = 1.0
+    out[:, NUM_CLASSES] = has
+    out[:, NUM_CLASSES + 1 : NUM_CLASSES + 5] = st[:, 1:5]
+    h0 = NUM_CLASSES + 5
+    hz = st[:, 5].astype(np.int64)
+    hi = (hz - HORIZONS[0]) // 15
+    ok = (hi >= 0) & (hi < len(HORIZONS)) & ((hz - HORIZONS[0]) % 15 == 0)
+    out[t[ok], h0 + hi[ok]] = 1.0
+    out[:, h0 + len(HORIZONS)] = st[:, 5] / 60.0
+    r = np.radians(st[:, 6])
+    out[:, h0 + len(HORIZONS) + 1] = np.sin(r)
+    out[:, h0 + len(HORIZONS) + 2] = np.cos(r)
+    return out
+
+
+def observe(world: World) -> dict[str, np.ndarray]:
+    """{"obs_feats": float32 (K_max, F), "obs_mask": bool (K_max,), "state_feats": float32 (S,)}."""
+    cls, rows, st = observe_compact(world)
+    feats, mask = expand_objects(cls, rows)
+    return {"obs_feats": feats, "obs_mask": mask, "state_feats": expand_states(st)[0]}
+
+
+def state_features(world: World) -> np.ndarray:
+    return expand_states(observe_compact(world)[2])[0]
+
+
+# ----------------------------------------------------------------------------------------------- text
+def _object_text(
+    cls: str, dist: float, bearing: float, elev: float, flags: dict[str, bool], n_inside: int
+) -> str:
+    side = "ahead" if abs(bearing) < 0.5 else f"{abs(bearing):.0f}° {'right' if bearing > 0 else 'left'}"
+    states = []
+    if flags["openable"]:
+        states.append("open" if flags["open"] else "closed")
+    if flags["toggleable"]:
+        states.append("on" if flags["on"] else "off")
+    for f in ("hot", "cold", "clean", "dirty", "sliced"):
+        if flags[f]:
+            states.append("cold" if f == "cold" else f)
+    if flags["receptacle"] and n_inside:
+        states.append(f"{n_inside} inside")
+    extra = f" ({', '.join(states)})" if states else ""
+    return f"{class_words(cls)} {dist:.2f}m {side}, {elev:+.0f}°{extra}"
+
+
+def _state_text(held_cls: str | None, held_flags: dict[str, bool], horizon: int) -> str:
+    if held_cls is None:
+        hold = "holding nothing"
+    else:
+        st = [f for f in HELD_FLAGS if held_flags[f]]
+        hold = f"holding the {class_words(held_cls)}" + (f" ({', '.join(st)})" if st else "")
+    return f"horizon {horizon:+d}°; {hold}"
+
+
+def observation_text(world: World) -> str:
+    """One line for people, e.g. 'horizon +30°; holding nothing; see: fridge 1.20m 15° left, +10° (closed)'.
+    Built from the world directly (the same numbers as the tensors, rounded as float32)."""
+    v = world.view()
+    parts = []
+    for i in visible_order(world):
+        o = world.objects[i]
+        fl = dict(zip(FLAG_NAMES, (bool(x) for x in _flags(world, i))))
+        parts.append(
+            _object_text(o.cls, float(np.float32(float(v.dist[i]) / 1.5)) * 1.5,
+                         float(np.float32(float(v.bearing[i]) / 45.0)) * 45.0,
+                         float(np.float32(float(v.elevation[i]) / 45.0)) * 45.0, fl, len(o.contents))
+        )  # fmt: skip
+    held = world.held_object()
+    hf = {f: bool(getattr(held, "is_sliced" if f == "sliced" else f)) for f in HELD_FLAGS} if held else {}
+    head = _state_text(held.cls if held else None, hf, world.pose.horizon)
+    return f"{head}; see: " + ("; ".join(parts) if parts else "nothing")
+
+
+def features_text(obs_feats: np.ndarray, obs_mask: np.ndarray, state_feats: np.ndarray) -> str:
+    """The text of an observation decoded from its tensors alone (inverse of observe, up to rounding)."""
+    parts = []
+    for k in np.flatnonzero(obs_mask):
+        row = obs_feats[k]
+        cls = OBJECT_CLASSES[int(np.argmax(row[:NUM_CLASSES]))]
+        fl = {n: bool(row[_F + j] > 0.5) for j, n in enumerate(FLAG_NAMES)}
+        parts.append(
+            _object_text(cls, float(row[_G]) * 1.5, float(row[_G + 3]) * 45.0, float(row[_G + 4]) * 45.0, fl,
+                         round(float(row[_N]) * 5))
+        )  # fmt: skip
+    s = state_feats
+    held_cls = OBJECT_CLASSES[int(np.argmax(s[:NUM_CLASSES]))] if s[NUM_CLASSES] > 0.5 else None
+    hf = {f: bool(s[NUM_CLASSES + 1 + j] > 0.5) for j, f in enumerate(HELD_FLAGS)}
+    h0 = NUM_CLASSES + 5
+    horizon = round(float(s[h0 + len(HORIZONS)]) * 60)
+    head = _state_text(held_cls, hf, horizon)
+    return f"{head}; see: " + ("; ".join(parts) if parts else "nothing")

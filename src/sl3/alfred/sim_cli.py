@@ -1,0 +1,106 @@
+"""`sl3 sim replay` and `sl3 sim render`: the symbolic simulator's command line.
+
+The lead wires `register_sim(subparsers)` into sl3.alfred.cli.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from sl3.errors import UsageError
+
+
+def register_sim(subparsers: Any) -> None:
+    p = subparsers.add_parser("sim", help="the symbolic ALFRED simulator: expert replay, pictures")
+    sub = p.add_subparsers(dest="sim_verb", metavar="SUBVERB")
+
+    r = sub.add_parser("replay", help="replay every expert trajectory; write the observation cache")
+    r.add_argument("--split", required=True)
+    r.add_argument(
+        "--data", default=None, help="data directory (default: $SL3_DATA or ../shared/data/alfred)"
+    )
+    r.add_argument(
+        "--out", default=None, help="cache directory: writes OUT/SPLIT.npz (per-step observations)"
+    )
+    r.add_argument("--limit", type=int, default=None, help="replay only the first N trajectories")
+    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.set_defaults(func=_replay)
+
+    d = sub.add_parser("render", help="draw a state (PNG) or an expert episode (GIF) from above")
+    d.add_argument("--split", required=True)
+    d.add_argument("--data", default=None)
+    d.add_argument("--index", type=int, default=0, help="trajectory index in the split")
+    d.add_argument("--step", type=int, default=0, help="draw the state after this many expert actions")
+    d.add_argument("--out", required=True, help="PNG file")
+    d.add_argument("--gif", default=None, help="also write the whole expert episode as an animated GIF")
+    d.set_defaults(func=_render)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _render_replay(s: dict[str, Any]) -> str:
+    lines = [
+        (
+            f"split {s['split']}: {s['trajectories']} trajectories, replay success {100 * s['success_rate']:.2f}%, "
+            f"false-accept rate {100 * s['false_accept_rate']:.2f}% ({s.get('interactions_checked', 0)} interactions), "
+            f"{s.get('wall_s', 0)} s"
+        ),
+    ]
+    for k, v in s["by_task_type"].items():
+        lines.append(f"  {k:36s} {100 * v:6.2f}%  ({s['by_task_type_count'][k]})")
+    if s["failures"]:
+        lines.append(f"failures ({len(s['failures'])}):")
+        for f in s["failures"][:50]:
+            lines.append(
+                f"  {f['task_id']} step {f['step']} {f['action']} {f.get('object') or ''}: {f['reason']}"
+            )
+        if len(s["failures"]) > 50:
+            lines.append(f"  ... and {len(s['failures']) - 50} more (use --json)")
+    if "cache" in s:
+        lines.append(f"observation cache: {s['cache']}")
+    return "\n".join(lines)
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from sl3.alfred.paths import resolve_data_dir
+    from sl3.alfred.replay import replay_split
+    from sl3.cli import emit
+
+    if args.split == "valid_unseen":
+        raise UsageError("valid_unseen is held out: sl3 never replays or caches it")
+    if args.limit is not None and args.limit <= 0:
+        raise UsageError("--limit must be positive")
+    run = replay_split(resolve_data_dir(args.data), args.split, limit=args.limit, out_dir=args.out,
+                       workers=max(1, args.workers))  # fmt: skip
+    emit(run.summary, args.json, _render_replay)
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from sl3.alfred.data import load_split
+    from sl3.alfred.paths import resolve_data_dir
+    from sl3.alfred.render import save_episode_gif, save_png
+    from sl3.alfred.scene import SceneLibrary
+    from sl3.alfred.sim import World, to_act
+
+    data = resolve_data_dir(args.data)
+    trajs = load_split(data, args.split, limit=args.index + 1).trajectories
+    if args.index < 0 or args.index >= len(trajs):
+        raise UsageError(
+            f"--index {args.index} out of range: split {args.split} has {len(trajs)} usable trajectories there"
+        )
+    t = trajs[args.index]
+    lib = SceneLibrary(data)
+    world = World(lib.for_trajectory(t), t, lib.constants)
+    if not 0 <= args.step <= len(t.low_actions):
+        raise UsageError(f"--step must be in 0..{len(t.low_actions)}")
+    for a in t.low_actions[: args.step]:
+        world.apply(to_act(a))
+    save_png(world, args.out, f"{t.task_id} ({t.scene.floor_plan}) after {args.step} actions")
+    print(f"wrote {args.out}")
+    if args.gif:
+        world = World(lib.for_trajectory(t), t, lib.constants)
+        save_episode_gif(world, t, args.gif)
+        print(f"wrote {args.gif}")
+    return 0

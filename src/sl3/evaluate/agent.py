@@ -1,0 +1,73 @@
+"""The hierarchical agent that acts in the simulator: pi_C writes a plan step, pi_E executes it until STOP.
+
+Works for every trained variant through one interface:
+- sl3: the controller's description for the step, executed by pi_E;
+- seq2seq: no controller, the "plan" is the goal itself (one step, the whole task);
+- seq2seq2seq: the controller's whole plan, joined into one text for pi_E (one step);
+- (SL)^3+planner: steps starting "Find" / "Go to" are executed by the shortest-path planner with the map
+  (paper §4 "Model variants for exploration") instead of pi_E.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import torch
+
+from sl3.alfred.language import ActionSpec, is_navigation_description
+
+
+@dataclass
+class Rollout:
+    actions: list[ActionSpec]
+    failed: int  # actions the simulator refused
+    stopped: bool  # pi_E chose STOP (not the step limit, not an unparsable action)
+    steps: int
+
+
+def obs_tensors(obs: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    return (torch.as_tensor(obs["obs_feats"], dtype=torch.float32), torch.as_tensor(obs["obs_mask"], dtype=torch.bool),
+            torch.as_tensor(obs["state_feats"], dtype=torch.float32))
+
+
+def run_executor(executor: Any, env: Any, obs: dict[str, Any], description: str, max_steps: int,
+                 on_step: Callable[[dict[str, Any]], bool] | None = None) -> tuple[Rollout, dict[str, Any]]:
+    """Roll pi_E out for one description from the env's current state until STOP, an unparsable action,
+    `max_steps`, or `on_step(info)` returning True (e.g. the goal holds). Returns the rollout and the last obs."""
+    state = executor.start(description)
+    acts: list[ActionSpec] = []
+    failed = 0
+    for _ in range(max_steps):
+        out, state = executor.step(state, *obs_tensors(obs))
+        if out.stop or out.action is None:
+            return Rollout(acts, failed, out.stop, len(acts)), obs
+        obs, _, _, _, info = env.step(out.action)
+        acts.append(out.action)
+        failed += not info["success"]
+        if on_step is not None and on_step(info):
+            return Rollout(acts, failed, False, len(acts)), obs
+    return Rollout(acts, failed, False, len(acts)), obs
+
+
+@dataclass
+class Agent:
+    variant: str
+    controller: Any
+    executor: Any
+    use_planner: bool = False
+    max_plan_len: int = 20
+
+    def first_description(self, goal: str, gold_prefix: Sequence[str]) -> str:
+        """The description of the next step, the controller teacher-forced on the gold plan prefix."""
+        if self.variant == "seq2seq":
+            return goal
+        if self.variant == "seq2seq2seq":
+            from sl3.train.baselines import join_plan
+
+            return join_plan(self.controller.plan(goal, max_len=self.max_plan_len))
+        nxt = self.controller.next_descriptions([goal], [list(gold_prefix)])[0]
+        return nxt
+
+    def is_planner_step(self, description: str) -> bool:
+        return self.use_planner and self.variant == "sl3" and is_navigation_description(description)

@@ -1,0 +1,105 @@
+"""`sl3 evaluate`, `sl3 plan` and `sl3 reproduce`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from sl3.errors import UsageError
+
+
+def register(sub: Any) -> None:
+    ev = sub.add_parser("evaluate", help="every figure of a trained run on a split (offline, plans, online, end-to-end)")
+    ev.add_argument("--run", required=True, metavar="RUN", help="run directory written by `sl3 train`")
+    ev.add_argument("--data", metavar="DIR")
+    ev.add_argument("--split", default="valid_seen")
+    ev.add_argument("--limit", type=int, default=None, metavar="N", help="first N trajectories of the split")
+    ev.add_argument("--all-annotations", action="store_true", help="every (trajectory, annotation) pair, not one per trajectory")
+    ev.add_argument("--sections", default=",".join(_sections()), help="comma-separated subset of the evaluations")
+    ev.add_argument("--ood", action="store_true", help="only the built-in out-of-distribution goals (paper Appendix A)")
+    ev.add_argument("--out", metavar="PATH", help="also write the JSON result here")
+    ev.add_argument("--json", action="store_true")
+    ev.set_defaults(func=_evaluate)
+
+    pl = sub.add_parser("plan", help="the controller's plan for any goal text")
+    pl.add_argument("goal", metavar="GOAL")
+    pl.add_argument("--run", required=True, metavar="RUN")
+    pl.add_argument("--beam", type=int, default=1)
+    pl.add_argument("--json", action="store_true")
+    pl.set_defaults(func=_plan)
+
+    rp = sub.add_parser("reproduce", help="train the variants and write report.md with the paper's figures beside ours")
+    rp.add_argument("--preset", default="quick", choices=["quick", "default", "paper", "micro"])
+    rp.add_argument("--out", default=None, metavar="DIR", help="default: runs/reproduce-PRESET")
+    rp.add_argument("--data", metavar="DIR")
+    rp.add_argument("--split", default="valid_seen", help="split the tables are computed on")
+    rp.add_argument("--limit", type=int, default=None, help="evaluate on the first N trajectories")
+    rp.add_argument("--seeds", type=int, default=1)
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(func=_reproduce)
+
+
+def _sections() -> tuple[str, ...]:
+    from sl3.evaluate.runner import SECTIONS
+
+    return SECTIONS
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from sl3.cli import emit
+
+    if args.ood:
+        from sl3.evaluate.ood import ood_report, render_ood
+        from sl3.evaluate.runner import load_agent
+
+        agent, cfg = load_agent(Path(args.run))
+        if agent.controller is None:
+            raise UsageError(f"--ood needs a controller; the {cfg.variant} run has none")
+        res = ood_report(agent.controller)
+        _write(args.out, res)
+        emit(res, args.json, render_ood)
+        return 0
+    from sl3.evaluate.runner import SECTIONS, evaluate_run
+    from sl3.evaluate.tables import render_evaluation
+
+    sections = [s.strip() for s in args.sections.split(",") if s.strip()]
+    bad = set(sections) - set(SECTIONS)
+    if bad:
+        raise UsageError(f"--sections: unknown {sorted(bad)}; choose from {', '.join(SECTIONS)}")
+    res = evaluate_run(Path(args.run), args.split, args.data, args.limit, sections, args.all_annotations)
+    _write(args.out, res)
+    emit(res, args.json, render_evaluation)
+    return 0
+
+
+def _write(path: str | None, res: dict[str, Any]) -> None:
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(res, indent=1))
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from sl3.cli import emit
+    from sl3.evaluate.ood import well_formed
+    from sl3.evaluate.runner import load_agent
+
+    agent, cfg = load_agent(Path(args.run))
+    if agent.controller is None:
+        raise UsageError(f"the {cfg.variant} run has no controller (its plan is the goal itself)")
+    plan = agent.controller.plan(args.goal, beam_size=args.beam)
+    ok, skills = well_formed(plan)
+    res = {"goal": args.goal, "plan": plan, "skills": skills, "well_formed": ok}
+    emit(res, args.json, lambda r: "\n".join([f"goal: {r['goal']}"] + [f"{i + 1}. {s}" for i, s in enumerate(r["plan"])]))
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from sl3.cli import emit
+    from sl3.evaluate.report import reproduce
+
+    out = Path(args.out or f"runs/reproduce-{args.preset}")
+    res = reproduce(args.preset, out, data=args.data, split=args.split, limit=args.limit, seeds=args.seeds)
+    emit(res, args.json, lambda r: f"report: {r['report']}")
+    return 0

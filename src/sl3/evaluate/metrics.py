@@ -1,0 +1,101 @@
+"""Evaluation metrics, computed from plain predictions (DESIGN.md §5). Models are run elsewhere.
+
+- plan accuracy: the controller's greedy plan against the gold subtask sequence, exact match per step and
+  per whole plan (after the navigation abstraction), and the same at the level of skills;
+- offline subtask accuracy: a decoded action sequence counts when it equals the gold one exactly (object
+  classes compared, not instance ids); per high_pddl type and the mean over subtasks;
+- rates with their episode counts, for the online and end-to-end evaluations.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+from sl3.alfred.language import ActionSpec
+from sl3.evaluate.skills import Skill, parse_skill
+
+# paper Table 2a's columns, from high_pddl action names
+SUBTASK_COLUMNS = {
+    "CleanObject": "Clean",
+    "CoolObject": "Cool",
+    "HeatObject": "Heat",
+    "PickupObject": "Pick",
+    "PutObject": "Put",
+    "SliceObject": "Slice",
+    "ToggleObject": "Toggle",
+    "GotoLocation": "GoTo",
+}
+
+
+def normalise_step(text: str) -> str:
+    return " ".join(text.lower().strip().rstrip(".").split())
+
+
+@dataclass
+class Rate:
+    """successes / episodes, kept together so every rate is reported with its count."""
+
+    successes: int = 0
+    episodes: int = 0
+
+    def add(self, ok: bool) -> None:
+        self.successes += int(bool(ok))
+        self.episodes += 1
+
+    @property
+    def value(self) -> float | None:
+        return self.successes / self.episodes if self.episodes else None
+
+    def to_json(self) -> dict[str, float | int | None]:
+        v = self.value
+        return {"rate": None if v is None else round(v, 4), "n": self.episodes}
+
+
+def rates_by(pairs: Iterable[tuple[str, bool]]) -> dict[str, Rate]:
+    out: dict[str, Rate] = defaultdict(Rate)
+    for key, ok in pairs:
+        out[key].add(ok)
+    return dict(out)
+
+
+def plan_accuracy(
+    predicted: Sequence[Sequence[str]], gold: Sequence[Sequence[str]]
+) -> dict[str, dict[str, float | int | None]]:
+    """Exact match per step (position i of the gold plan against position i of the predicted one) and per
+    whole plan, on normalised text and on parsed skills (kind + object class)."""
+    if len(predicted) != len(gold):
+        raise ValueError(f"{len(predicted)} predicted plans for {len(gold)} gold plans")
+    step, whole, skill_step, skill_whole = Rate(), Rate(), Rate(), Rate()
+    for p, g in zip(predicted, gold):
+        pn = [normalise_step(x) for x in p]
+        gn = [normalise_step(x) for x in g]
+        ps: list[Skill | None] = [parse_skill(x) for x in p]
+        gs: list[Skill | None] = [parse_skill(x) for x in g]
+        for i in range(len(gn)):
+            step.add(i < len(pn) and pn[i] == gn[i])
+            skill_step.add(i < len(ps) and ps[i] is not None and ps[i] == gs[i])
+        whole.add(pn == gn)
+        skill_whole.add(len(ps) == len(gs) and all(a is not None and a == b for a, b in zip(ps, gs)))
+    return {
+        "step": step.to_json(),
+        "plan": whole.to_json(),
+        "skill_step": skill_step.to_json(),
+        "skill_plan": skill_whole.to_json(),
+    }
+
+
+def subtask_match(predicted: Sequence[ActionSpec], gold: Sequence[ActionSpec]) -> bool:
+    """Offline subtask success: the decoded actions equal the gold ones exactly (classes, not instances)."""
+    return list(predicted) == list(gold)
+
+
+def summarise_by_type(results: Iterable[tuple[str, bool]]) -> dict[str, object]:
+    """Per-type rates (paper column names) and the mean over all subtasks, with counts."""
+    by = rates_by((SUBTASK_COLUMNS.get(k, k), ok) for k, ok in results)
+    total = Rate(sum(r.successes for r in by.values()), sum(r.episodes for r in by.values()))
+    return {
+        "mean": total.to_json(),
+        "by_type": {k: by[k].to_json() for k in SUBTASK_COLUMNS.values() if k in by},
+    }

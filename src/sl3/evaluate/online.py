@@ -1,0 +1,105 @@
+"""Online evaluation in the simulator (DESIGN.md §5; paper Table 2).
+
+- subtask success (Table 2a's protocol): the expert acts up to subtask k, then the agent (pi_C's description
+  for step k, teacher-forced on the gold plan prefix, executed by pi_E) acts until STOP or a step limit;
+  success if the subtask's condition holds at some step of the rollout (ALFRED's subgoal evaluation);
+- end-to-end success (Table 2b): from the initial state with only the goal text, pi_C plans step by step on
+  its own previous steps, pi_E (or, for navigation steps, the shortest-path planner) executes each, until
+  pi_C ends the plan or 1,000 steps; success if the goal holds.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, Sequence
+
+from tqdm.auto import tqdm
+
+from sl3.alfred.demos import Demonstration
+from sl3.alfred.records import Trajectory
+from sl3.evaluate.agent import Agent, run_executor
+from sl3.evaluate.metrics import Rate, summarise_by_type
+
+
+def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_steps: int = 100) -> dict[str, Any]:
+    from sl3.alfred.tasks import subgoal_satisfied
+
+    results: list[tuple[str, bool]] = []
+    for d in tqdm(demos, desc="online subtasks", file=sys.stderr, unit="demo"):
+        cuts = [0, *d.gold_boundaries]
+        for k, sg in enumerate(d.trajectory.subgoals):
+            obs, _ = env.reset(options={"trajectory": d.trajectory, "expert_steps": cuts[k]})
+            desc = agent.first_description(d.goal, d.descriptions[:k])
+            if agent.is_planner_step(desc):
+                ok = _planner_goto(env, desc)
+                results.append((sg.action, ok and subgoal_satisfied(env.world, sg)))
+                continue
+            reached = {"ok": False}
+
+            def check(info: dict[str, Any], sg=sg, reached=reached) -> bool:  # noqa: ANN001
+                reached["ok"] = reached["ok"] or subgoal_satisfied(env.world, sg)
+                return reached["ok"]
+
+            run_executor(agent.executor, env, obs, desc, max_steps, on_step=check)
+            results.append((sg.action, reached["ok"]))
+    return summarise_by_type(results)
+
+
+def _planner_goto(env: Any, description: str) -> bool:
+    """Execute a "Find the X" / "Go to the X" step with the shortest-path planner (ground-truth map)."""
+    from sl3.alfred.planner import plan_to_object
+    from sl3.evaluate.skills import parse_skill
+
+    skill = parse_skill(description)
+    if skill is None or skill.object_class is None:
+        return False
+    path = plan_to_object(env.world, skill.object_class)
+    if path is None:
+        return False
+    for a in path:
+        _, _, _, _, info = env.step(a)
+        if not info["success"]:
+            return False
+    return True
+
+
+def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals: Sequence[str],
+               max_steps: int = 1000, max_subtask_steps: int = 100) -> dict[str, Any]:
+    """Task success rate from the goal text alone (paper Table 2b)."""
+    rate = Rate()
+    by_type: dict[str, Rate] = {}
+    episodes = []
+    for traj, goal in tqdm(list(zip(trajectories, goals)), desc="end-to-end", file=sys.stderr, unit="episode"):
+        obs, info = env.reset(options={"trajectory": traj})
+        steps = 0
+        plan: list[str] = []
+        done = False
+        for _ in range(agent.max_plan_len):
+            if agent.variant == "sl3":
+                desc = agent.controller.next_descriptions([goal], [plan])[0]
+                if not desc.strip():
+                    break
+            else:
+                if plan:
+                    break
+                desc = agent.first_description(goal, [])
+            plan.append(desc)
+            if agent.is_planner_step(desc):
+                _planner_goto(env, desc)
+                obs = env._obs()
+                steps = env.steps
+            else:
+                budget = min(max_subtask_steps if agent.variant == "sl3" else max_steps, max_steps - steps)
+                roll, obs = run_executor(agent.executor, env, obs, desc, budget,
+                                         on_step=lambda i: bool(i["goal_satisfied"]))
+                steps = env.steps
+            from sl3.alfred.tasks import goal_satisfied
+
+            done = goal_satisfied(env.world)
+            if done or steps >= max_steps:
+                break
+        rate.add(done)
+        by_type.setdefault(traj.task_type, Rate()).add(done)
+        episodes.append({"task_id": traj.task_id, "success": done, "steps": steps, "plan": plan})
+    return {"success_rate": rate.to_json(), "by_task_type": {k: v.to_json() for k, v in sorted(by_type.items())},
+            "episodes": episodes}

@@ -1,0 +1,226 @@
+"""`sl3 reproduce`: train the variants of a preset, evaluate them, write report.md and its plots.
+
+Every run lives in OUT/runs/NAME and every evaluation in OUT/eval/NAME.json, so a reproduce killed
+halfway picks up where it stopped: finished runs are kept, unfinished ones are resumed.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sl3.evaluate import paper
+from sl3.evaluate.tables import COLUMNS, md_table, pct, subtask_row
+from sl3.train.checkpoint import RunState, read_metrics
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str  # row label
+    key: str  # directory name
+    overrides: dict[str, Any] = field(default_factory=dict)
+    paper_row: str | None = None
+
+
+def variants_for(preset: str) -> list[Variant]:
+    base = [
+        Variant("(SL)^3 (10%)", "sl3-10", {"fraction": 0.1}, "(SL)^3 (10%)"),
+        Variant("seq2seq", "seq2seq", {"variant": "seq2seq", "fraction": 1.0}, "seq2seq"),
+        Variant("seq2seq2seq", "seq2seq2seq", {"variant": "seq2seq2seq", "fraction": 1.0}, "seq2seq2seq"),
+    ]
+    if preset in ("quick", "micro"):
+        return base
+    return base + [
+        Variant("(SL)^3 (100%)", "sl3-100", {"fraction": 1.0}, "(SL)^3 (100%)"),
+        Variant("no-pretrain", "no-pretrain", {"fraction": 0.1, "pretrained": False}, "no-pretrain"),
+        Variant("no-latent", "no-latent", {"fraction": 0.1, "no_latent": True}, "no-latent"),
+        Variant("(SL)^3 (ground-truth alignments)", "gold", {"fraction": 0.1, "gold_alignments": True},
+                "(SL)^3 (ground-truth alignments)"),
+    ]
+
+
+SUPERVISION_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+
+
+def _finished(run_dir: Path, variant: str, iterations: int) -> bool:
+    from sl3.train.sl3 import sl3_phases
+
+    done = RunState.load(run_dir).done
+    final = "update" if variant != "sl3" else sl3_phases(iterations)[-1]
+    return final in done
+
+
+def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: int, obs_cache: Path) -> Path:
+    from sl3.train.config import preset_config
+    from sl3.train.run import train
+
+    cfg = preset_config(preset, data=data, seed=seed, **v.overrides)
+    run_dir = out / "runs" / (v.key if seed == 0 else f"{v.key}-seed{seed}")
+    if (run_dir / "config.json").exists() and _finished(run_dir, cfg.variant, cfg.iterations):
+        print(f"[reproduce] {v.name}: finished run found in {run_dir}", file=sys.stderr)
+        return run_dir
+    resume = (run_dir / "config.json").exists() and bool(RunState.load(run_dir).done)
+    print(f"[reproduce] training {v.name} ({'resuming' if resume else 'new'}) in {run_dir}", file=sys.stderr)
+    train(cfg, run_dir, resume=resume, obs_cache=obs_cache)
+    return run_dir
+
+
+def evaluate_variant(run_dir: Path, out: Path, key: str, split: str, data: str | None, limit: int | None,
+                     sections: tuple[str, ...]) -> dict[str, Any]:
+    from sl3.evaluate.runner import evaluate_run
+
+    path = out / "eval" / f"{key}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    res = evaluate_run(run_dir, split, data, limit, sections)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(res, indent=1))
+    return res
+
+
+def segmentation_curve(run_dir: Path) -> list[dict[str, Any]]:
+    """Segmentation accuracy of the unannotated train demos after each iteration's segment phase."""
+    rows = []
+    for rec in read_metrics(run_dir):
+        if rec.get("event") == "segmentation" and "unannotated" in rec:
+            rows.append({"phase": rec["phase"], "accuracy": rec["unannotated"]["accuracy"],
+                         "boundary_f1": rec["unannotated"]["boundary_f1"],
+                         "segment_count_error": rec["unannotated"]["segment_count_error"],
+                         "n_demos": rec["unannotated"]["n_demos"]})
+    return rows
+
+
+def reproduce(preset: str, out: Path, data: str | None = None, split: str = "valid_seen", limit: int | None = None,
+              seeds: int = 1) -> dict[str, Any]:
+    t0 = time.time()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if limit is None and preset in ("quick", "micro"):
+        limit = 60 if preset == "quick" else 8
+    obs_cache = out / "observations-train.npz"
+    results: dict[str, list[dict[str, Any]]] = {}
+    curves: dict[str, list[dict[str, Any]]] = {}
+    run_dirs: dict[str, Path] = {}
+    for v in variants_for(preset):
+        for seed in range(seeds):
+            run_dir = train_variant(preset, v, out, data, seed, obs_cache)
+            run_dirs.setdefault(v.name, run_dir)
+            key = v.key if seed == 0 else f"{v.key}-seed{seed}"
+            sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
+            results.setdefault(v.name, []).append(evaluate_variant(run_dir, out, key, split, data, limit, sections))
+            if v.overrides.get("variant", "sl3") == "sl3":
+                curves.setdefault(v.name, segmentation_curve(run_dir))
+    supervision: dict[float, dict[str, Any]] = {}
+    if preset not in ("quick", "micro"):
+        for f in SUPERVISION_FRACTIONS:
+            v = Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"fraction": f})
+            run_dir = train_variant(preset, v, out, data, 0, obs_cache)
+            supervision[f] = evaluate_variant(run_dir, out, v.key, split, data, limit, ("offline",))["offline"]
+    wall = time.time() - t0
+    report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds)
+    return {"report": str(report), "wall_s": round(wall, 1), "variants": list(results)}
+
+
+def _mean_rate(rs: list[dict[str, Any] | None]) -> dict[str, Any] | None:
+    rs = [r for r in rs if r and r.get("rate") is not None]
+    if not rs:
+        return None
+    vals = [r["rate"] for r in rs]
+    return {"rate": sum(vals) / len(vals), "n": rs[0]["n"], "spread": (max(vals) - min(vals)) if len(vals) > 1 else None}
+
+
+def write_report(out: Path, preset: str, split: str, results: dict[str, list[dict[str, Any]]],
+                 curves: dict[str, list[dict[str, Any]]], supervision: dict[float, dict[str, Any]],
+                 run_dirs: dict[str, Path], wall: float, seeds: int) -> Path:
+    from sl3.evaluate import plots
+
+    first = {k: v[0] for k, v in results.items()}
+    any_res = next(iter(first.values()))
+    seeds_note = "" if seeds >= 3 else f" **{seeds} seed{'s' if seeds != 1 else ''} per row (fewer than 3): no spread reported.**"
+    lines = [
+        f"# sl3 reproduction report — preset `{preset}`", "",
+        f"Evaluation split: **{split}** ({any_res['trajectories']} trajectories, one annotation each). "
+        f"Training: ALFRED train (dev floor plans held out for early stopping). valid_unseen is never used."
+        f"{seeds_note}", "",
+        f"Wall time of this reproduction (training + evaluation, this machine): {wall / 60:.1f} min.", "",
+        "The paper's figures are on real ALFRED with ResNet image observations in AI2-THOR; ours come from sl3's "
+        "symbolic simulator rebuilt from the same floor plans and task instances. They are references, not "
+        "like-for-like comparisons.", "",
+    ]
+    # Table 2a
+    rows = []
+    for name, res in first.items():
+        rows.append(subtask_row(f"ours: {name}", res.get("online")))
+        prow = paper.TABLE_2A.get(name)
+        if prow:
+            rows.append([f"paper: {name}", f"{prow['Avg']:.0f}"] + [f"{prow[c]:.0f}" for c in COLUMNS])
+    lines += [f"## Table 2a — online subtask success rate (%), {split}", "",
+              md_table(["model", "Avg"] + COLUMNS, rows), ""]
+    n_line = ", ".join(f"{c}: {v['n']}" for c, v in (any_res.get("online") or {}).get("by_type", {}).items())
+    lines += [f"Subtask episodes per type: {n_line}.", ""]
+    # Table 2b
+    rows = []
+    for name, res in first.items():
+        e = res.get("end_to_end", {})
+        rows.append([f"ours: {name}", pct(e.get("success_rate")), _fmt_paper(paper.TABLE_2B.get(name))])
+        ep = res.get("end_to_end_planner", {})
+        if "success_rate" in ep:
+            pname = name.replace("(SL)^3", "(SL)^3+planner")
+            rows.append([f"ours: {pname}", pct(ep["success_rate"]), _fmt_paper(paper.TABLE_2B.get(pname))])
+    lines += [f"## Table 2b — end-to-end task success rate (%), {split}", "",
+              md_table(["model", "ours SR (episodes)", "paper SR"], rows), ""]
+    # Table 3
+    rows = []
+    for name, res in first.items():
+        off = res.get("offline")
+        rows.append([name, pct(_mean_rate([r.get("offline", {}).get("mean") for r in results[name]])),
+                     _fmt_paper(paper.TABLE_3.get(name))])
+    lines += [f"## Table 3 — offline subtask accuracy (%), {split}", "",
+              md_table(["model", "ours (subtasks)", "paper"], rows), ""]
+    off_rows = [subtask_row(n, r.get("offline")) for n, r in first.items()]
+    lines += ["Offline accuracy by subtask type:", "", md_table(["model", "Avg"] + COLUMNS, off_rows), ""]
+    # plans and segmentation
+    rows = []
+    for name, res in first.items():
+        p = res.get("plan", {})
+        if "step" in p:
+            rows.append([name, pct(p["step"]), pct(p["plan"]), pct(p["skill_step"]), pct(p["skill_plan"])])
+    if rows:
+        lines += [f"## Controller plan accuracy, {split}", "",
+                  md_table(["model", "exact step", "exact plan", "skill step", "skill plan"], rows), ""]
+    rows = []
+    for name, curve in curves.items():
+        for c in curve:
+            rows.append([name, c["phase"], f"{100 * c['accuracy']:.1f}", f"{100 * c['boundary_f1']:.1f}",
+                         f"{c['segment_count_error']:.2f}", str(c["n_demos"])])
+    if rows:
+        lines += ["## Segmentation of the unannotated train demonstrations after each iteration (against gold)", "",
+                  f"Paper: HMM initialisation {paper.HMM_INIT_ACCURACY}% action-level accuracy on ALFRED train.", "",
+                  md_table(["model", "phase", "accuracy", "boundary F1", "segment count error", "demos"], rows), ""]
+    rows = []
+    for name, res in first.items():
+        s = res.get("segmentation", {})
+        if "accuracy" in s:
+            rows.append([name, f"{100 * s['accuracy']:.1f}", f"{100 * s['boundary_f1']:.1f}", str(s["n_demos"])])
+    if rows:
+        lines += [f"Trained executor's DP segmentation of {split} (gold descriptions given):", "",
+                  md_table(["model", "accuracy", "boundary F1", "demos"], rows), ""]
+    # figures
+    figs = plots.make_plots(out, first, supervision, run_dirs)
+    if supervision:
+        rows = [[f"{f:.0%}", pct(s.get("mean"))] for f, s in sorted(supervision.items())]
+        lines += [f"## Figure 6 — supervision curve (offline accuracy vs fraction annotated), {split}", "",
+                  md_table(["annotated", "offline accuracy"], rows), ""]
+    for title, path in figs.items():
+        lines += [f"### {title}", "", f"![{title}]({path.name})", ""]
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    return report
+
+
+def _fmt_paper(v: float | None) -> str:
+    return "–" if v is None else f"{v:.1f}"

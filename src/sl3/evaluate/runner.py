@@ -1,0 +1,105 @@
+"""`evaluate_run`: every figure of DESIGN.md §5 for one trained run on one split."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import torch
+
+from sl3.alfred.data import load_split
+from sl3.alfred.demos import Demonstration, build_demonstrations
+from sl3.alfred.paths import resolve_data_dir
+from sl3.errors import UsageError
+from sl3.evaluate.agent import Agent
+from sl3.train.config import TrainConfig
+from sl3.train.observations import build_store
+from sl3.train.run import models_for
+from sl3.train.setup import load_models
+
+SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("SL3_CACHE", Path.home() / ".cache" / "sl3"))
+
+
+def load_agent(run_dir: Path, use_planner: bool = False) -> tuple[Agent, TrainConfig]:
+    run_dir = Path(run_dir)
+    cpath = run_dir / "config.json"
+    if not cpath.exists():
+        raise UsageError(f"--run {run_dir}: not a run directory (no config.json)")
+    cfg = TrainConfig.load(cpath)
+    models = load_models(run_dir, models_for(cfg))
+    if models.executor is None or (cfg.variant != "seq2seq" and models.controller is None):
+        raise UsageError(f"--run {run_dir}: the run has not finished training (models missing)")
+    for _, m in models.items():
+        m.eval()
+    return Agent(cfg.variant, models.controller, models.executor, use_planner), cfg
+
+
+def eval_demos(data_dir: Path, split: str, limit: int | None, all_annotations: bool) -> list[Demonstration]:
+    if split == "valid_unseen":
+        raise UsageError("valid_unseen is held out: sl3 does not evaluate on it during development")
+    result = load_split(data_dir, split, limit=limit)
+    demos = build_demonstrations(result.trajectories)
+    if not all_annotations:  # one (the first valid) annotation per trajectory
+        seen: set[str] = set()
+        demos = [d for d in demos if not (d.trajectory.task_id in seen or seen.add(d.trajectory.task_id))]
+    return demos
+
+
+def evaluate_run(run_dir: Path, split: str = "valid_seen", data: str | None = None, limit: int | None = None,
+                 sections: Sequence[str] = SECTIONS, all_annotations: bool = False,
+                 max_subtask_steps: int = 100) -> dict[str, Any]:
+    torch.set_grad_enabled(False)
+    data_dir = resolve_data_dir(data)
+    agent, cfg = load_agent(run_dir)
+    demos = eval_demos(data_dir, split, limit, all_annotations)
+    ids = "".join(sorted({d.trajectory.task_id for d in demos}))
+    digest = hashlib.sha256(ids.encode()).hexdigest()[:12]
+    store = build_store([d.trajectory for d in demos], data_dir, cache_dir() / f"obs-{split}-{digest}.npz")
+    out: dict[str, Any] = {"run": str(run_dir), "variant": cfg.variant, "split": split,
+                           "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
+    timing: dict[str, float] = {}
+    from sl3.evaluate import offline, online
+
+    def timed(name: str, fn):  # noqa: ANN001, ANN202
+        t0 = time.time()
+        print(f"evaluating {name} on {split} ...", file=sys.stderr)
+        out[name] = fn()
+        timing[name] = round(time.time() - t0, 1)
+
+    if "offline" in sections:
+        timed("offline", lambda: offline.offline_subtasks(agent, demos, store))
+    if "plan" in sections:
+        timed("plan", lambda: offline.plan_metrics(agent, demos))
+    if "segmentation" in sections:
+        if cfg.variant == "sl3":
+            timed("segmentation", lambda: offline.dp_segmentation(agent.executor, demos, store, cfg.max_segment_len))
+        else:
+            out["segmentation"] = {"note": f"{cfg.variant} does not segment"}
+    env = None
+    if any(s in sections for s in ("online", "end_to_end", "end_to_end_planner")):
+        from sl3.alfred.sim import AlfredEnv
+
+        env = AlfredEnv(data_dir, max_steps=1000)
+    if "online" in sections:
+        timed("online", lambda: online.online_subtasks(agent, env, demos, max_subtask_steps))
+    trajs = [d.trajectory for d in demos]
+    goals = [d.goal for d in demos]
+    if "end_to_end" in sections:
+        timed("end_to_end", lambda: online.end_to_end(agent, env, trajs, goals, 1000, max_subtask_steps))
+    if "end_to_end_planner" in sections:
+        if cfg.variant == "sl3":
+            planner_agent = Agent(agent.variant, agent.controller, agent.executor, use_planner=True)
+            timed("end_to_end_planner",
+                  lambda: online.end_to_end(planner_agent, env, trajs, goals, 1000, max_subtask_steps))
+        else:
+            out["end_to_end_planner"] = {"note": "the planner variant applies to (SL)^3 only"}
+    out["wall_s"] = timing
+    return out

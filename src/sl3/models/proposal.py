@@ -1,0 +1,76 @@
+"""Proposal model q(tau | a_seg(i), a_seg(i+1), g) (paper section 3, "Labeling").
+
+Labels a segment with a description from the goal, the segment's actions and the next segment's
+actions (the paper found observations or longer context did not help). Actions are written as templated
+text with runs compressed ('move ahead x3.'). Labeling takes the argmax (greedy or beam).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+from torch import Tensor
+
+from sl3.alfred.language import ActionSpec
+from sl3.models.actions import actions_to_text, repeat_words, step_text
+from sl3.models.config import ProposalConfig
+from sl3.models.seq2seq import Seq2SeqModel
+from sl3.models.tokenizer import TextTokenizer
+
+
+class Proposal(Seq2SeqModel):
+    config_class = ProposalConfig
+    config: ProposalConfig
+
+    def __init__(
+        self,
+        config: ProposalConfig,
+        tokenizer: TextTokenizer | None = None,
+        texts: Iterable[str] | None = None,
+        specs: Iterable[ActionSpec] = (),
+        _saved_dir: Path | None = None,
+    ):
+        if texts is not None:
+            texts = list(texts) + [step_text(s) for s in specs]
+        super().__init__(config, tokenizer=tokenizer, texts=texts, _saved_dir=_saved_dir)
+
+    @classmethod
+    def template_texts(cls) -> list[str]:
+        return ["goal: actions: next: none", " ".join(repeat_words())]
+
+    def source(
+        self, goal: str, segment: Sequence[ActionSpec], next_segment: Sequence[ActionSpec] | None
+    ) -> str:
+        c = self.config.compress_repeats
+        nxt = actions_to_text(next_segment, c) if next_segment else "none"
+        return f"goal: {goal} actions: {actions_to_text(segment, c)} next: {nxt}"
+
+    def _sources(self, goals, segments, next_segments) -> list[str]:
+        if not (len(goals) == len(segments) == len(next_segments)):
+            raise ValueError("goals, segments and next_segments differ in length")
+        return [self.source(g, s, n) for g, s, n in zip(goals, segments, next_segments, strict=True)]
+
+    def loss(
+        self,
+        goals: Sequence[str],
+        segments: Sequence[Sequence[ActionSpec]],
+        next_segments: Sequence[Sequence[ActionSpec] | None],
+        descriptions: Sequence[str],
+    ) -> Tensor:
+        """Mean token NLL of the descriptions (scalar)."""
+        return self.text_loss(self._sources(goals, segments, next_segments), descriptions)
+
+    def log_likelihood(self, goals, segments, next_segments, descriptions) -> Tensor:
+        """log q(description | segment, next segment, goal) -> (B,)."""
+        return self.text_log_likelihood(self._sources(goals, segments, next_segments), descriptions)
+
+    def propose(
+        self,
+        goals: Sequence[str],
+        segments: Sequence[Sequence[ActionSpec]],
+        next_segments: Sequence[Sequence[ActionSpec] | None],
+        beam_size: int = 1,
+    ) -> list[str]:
+        """argmax_tau q(tau | ...) for each segment (greedy, or beam search when beam_size > 1)."""
+        return self.generate(self._sources(goals, segments, next_segments), beam_size)

@@ -1,0 +1,226 @@
+"""`sl3 segment ...`: write, show and score segmentations.
+
+    sl3 segment --method {hmm,gold,dp} --split S --out FILE.jsonl [--data DIR] [--run RUN]
+    sl3 segment show FILE --index N [--data DIR --split S]
+    sl3 segment score FILE [--data DIR --split S] [--json]
+
+`segment` is a verb with options and also has the subverbs show and score: the subverbs are an optional
+argparse sub-parser, so a bare `sl3 segment --method ...` writes segmentations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from sl3.errors import DataError, UsageError
+
+
+def _data_args(p: argparse.ArgumentParser, default_split: str | None = "train") -> None:
+    p.add_argument("--data", metavar="DIR", help="ALFRED data directory (default: $SL3_DATA or ../shared/data/alfred)")
+    p.add_argument("--split", default=default_split, metavar="NAME",
+                   help=f"split to read (default: {default_split})" if default_split else "split to read")
+    p.add_argument("--limit", type=int, default=None, metavar="N", help="read only the first N trajectories")
+
+
+def register(sub: Any) -> None:
+    seg = sub.add_parser(
+        "segment",
+        help="segment demonstrations (hmm, gold, dp); show or score a segmentations file",
+        description="Write a segmentations file (--method), or `show` / `score` one.",
+    )
+    _data_args(seg, default_split=None)
+    seg.add_argument("--method", choices=("hmm", "gold", "dp"), help="how to segment")
+    seg.add_argument("--out", metavar="FILE.jsonl", help="segmentations file to write")
+    seg.add_argument("--run", metavar="RUN", help="trained run directory (method dp)")
+    seg.add_argument("--fit-split", metavar="NAME", default=None,
+                     help="hmm: split whose action sequences fit the HMM (default: the segmented split)")
+    seg.add_argument("--seed", type=int, default=0, help="hmm: random seed of Baum-Welch")
+    seg.add_argument("--states", type=int, default=None, help="hmm: number of hidden states")
+    seg.add_argument("--symbols", choices=("action", "coarse", "navint"), default=None, help="hmm: emission symbols")
+    seg.add_argument("--boundaries", choices=("state", "kind"), default=None, help="hmm: boundary rule")
+    seg.add_argument("--min-segment", type=int, default=None, help="hmm: merge segments shorter than this")
+    seg.add_argument("--paper", action="store_true", help="hmm: the paper's plain 3-state configuration")
+    seg.add_argument("--json", action="store_true", help="print a one-object JSON summary")
+    seg.set_defaults(func=_segment)
+
+    ssub = seg.add_subparsers(dest="segment_verb", metavar="SUBVERB", parser_class=type(seg))
+    ssub.required = False
+
+    show = ssub.add_parser("show", help="print one demonstration's segments with their actions and labels")
+    show.add_argument("file", metavar="FILE")
+    show.add_argument("--index", type=int, required=True, metavar="N", help="0-based record index in FILE")
+    _data_args(show)
+    show.set_defaults(func=_show)
+
+    score = ssub.add_parser("score", help="metrics of a segmentations file against the gold segmentation")
+    score.add_argument("file", metavar="FILE")
+    _data_args(score)
+    score.add_argument("--json", action="store_true", help="print one JSON object")
+    score.set_defaults(func=_score)
+
+
+def _load_demos(data: str | None, split: str, limit: int | None):  # noqa: ANN202
+    from sl3.alfred.data import load_split
+    from sl3.alfred.demos import build_demonstrations
+    from sl3.alfred.paths import resolve_data_dir
+
+    if split == "valid_unseen":
+        raise UsageError("valid_unseen is held out and never read")
+    data_dir = resolve_data_dir(data)
+    result = load_split(data_dir, split, limit=limit)
+    return result.trajectories, build_demonstrations(result.trajectories)
+
+
+def _hmm_config(args: argparse.Namespace):  # noqa: ANN202
+    import dataclasses
+
+    from sl3.segment.hmm import PAPER, HMMConfig
+
+    cfg = PAPER if args.paper else HMMConfig()
+    changes: dict[str, Any] = {"seed": args.seed}
+    for name, key in (("states", "n_states"), ("symbols", "symbols"), ("boundaries", "boundaries"),
+                      ("min_segment", "min_segment")):
+        if getattr(args, name) is not None:
+            changes[key] = getattr(args, name)
+    return dataclasses.replace(cfg, **changes)
+
+
+def _segment(args: argparse.Namespace) -> int:
+    from sl3.cli import emit
+    from sl3.segment.io import Segmentation, write_segmentations
+
+    missing = [o for o, v in (("--method", args.method), ("--split", args.split), ("--out", args.out)) if not v]
+    if missing:
+        raise UsageError(f"sl3 segment needs {' '.join(missing)} (or a subverb: show, score)")
+    if args.method == "dp":
+        _dp_loader(args.run)  # raises UsageError until a trained run can be loaded
+    trajectories, demos = _load_demos(args.data, args.split, args.limit)
+    segs: list[Segmentation] = []
+    extra: dict[str, Any] = {}
+    if args.method == "gold":
+        segs = [Segmentation(d.demo_id, len(d.actions), tuple(d.gold_boundaries), tuple(d.descriptions), "gold")
+                for d in demos]
+    elif args.method == "hmm":
+        from sl3.segment.hmm import HMMSegmenter
+
+        cfg = _hmm_config(args)
+        if args.fit_split and args.fit_split != args.split:
+            fit_trajs, _ = _load_demos(args.data, args.fit_split, args.limit)
+        else:
+            fit_trajs = trajectories
+        print(f"fitting the HMM on {len(fit_trajs)} action sequences ({cfg})", file=sys.stderr)
+        segmenter = HMMSegmenter(cfg).fit([[a.action for a in t.low_actions] for t in fit_trajs])
+        # All annotations of a trajectory share its actions: segment each trajectory once.
+        by_task = {t.task_id: b for t, b in zip(
+            trajectories, segmenter.segment_many([[a.action for a in t.low_actions] for t in trajectories]))}
+        segs = [Segmentation(d.demo_id, len(d.actions), tuple(by_task[d.trajectory.task_id]), None, "hmm")
+                for d in demos]
+        extra["config"] = cfg.to_json()
+    else:  # dp, reachable only once sl3.train provides the loader
+        segs = _dp_loader(args.run)(demos)
+    count = write_segmentations(args.out, segs)
+    summary = {"out": str(args.out), "method": args.method, "split": args.split, "demos": count, **extra}
+    print(f"wrote {count} segmentations to {args.out}", file=sys.stderr)
+    if args.json:
+        emit(summary, True, str)
+    return 0
+
+
+def _dp_loader(run: str | None):  # noqa: ANN202
+    """The trained executor's segmenter for --method dp, from sl3.train when it provides one."""
+    if not run:
+        raise UsageError("--method dp needs a trained run: pass --run RUN (a directory written by `sl3 train`)")
+    try:
+        from sl3.train import load_segmenter  # type: ignore[attr-defined]
+    except ImportError:
+        raise UsageError(
+            "--method dp needs a trained run, and sl3.train does not provide a run loader "
+            "(sl3.train.load_segmenter) yet; use `sl3 train`, which runs the DP itself"
+        ) from None
+    if not Path(run).is_dir():
+        raise UsageError(f"--run {run}: no such run directory")
+    return load_segmenter(run)
+
+
+def _index_file(file: str) -> list:  # noqa: ANN202
+    from sl3.segment.io import read_segmentations
+
+    return read_segmentations(file)
+
+
+def _demo_map(args: argparse.Namespace) -> dict:
+    _, demos = _load_demos(args.data, args.split, args.limit)
+    return {d.demo_id: d for d in demos}
+
+
+def _show(args: argparse.Namespace) -> int:
+    from sl3.alfred.language import action_spec, action_text
+
+    segs = _index_file(args.file)
+    if not 0 <= args.index < len(segs):
+        raise UsageError(f"--index {args.index}: {args.file} has {len(segs)} records (0..{len(segs) - 1})")
+    s = segs[args.index]
+    demos = _demo_map(args)
+    d = demos.get(s.demo_id)
+    if d is None:
+        raise DataError(f"{args.file}: record {args.index} names demo {s.demo_id!r}, not in split {args.split}")
+    if len(d.actions) != s.n_actions:
+        raise DataError(f"{args.file}: record {args.index} has n_actions={s.n_actions}, the demo has {len(d.actions)}")
+    out = [f"{s.demo_id}  ({s.method}, {s.n_actions} actions, {s.num_segments} segments; "
+           f"gold {d.num_segments})", f"goal: {d.goal}"]
+    for j, (a, b) in enumerate(s.segments()):
+        label = s.labels[j] if s.labels is not None else "(no label)"
+        out.append(f"[{j + 1}] {label}")
+        for t in range(a, b):
+            out.append(f"      {t:3d}  {action_text(action_spec(d.actions[t]))}")
+    sys.stdout.write("\n".join(out) + "\n")
+    return 0
+
+
+def _render_scores(r: dict[str, Any]) -> str:
+    return "\n".join([
+        f"{r['file']} vs gold {r['split']}: {r['n_demos']} demos, {r['n_actions']} actions",
+        f"  action accuracy        {r['accuracy']:.4f}",
+        f"  boundary P / R / F1    {r['boundary_precision']:.4f} / {r['boundary_recall']:.4f} / "
+        f"{r['boundary_f1']:.4f}   (tolerance 0)",
+        f"  boundary P / R / F1    {r['boundary_precision_tol1']:.4f} / {r['boundary_recall_tol1']:.4f} / "
+        f"{r['boundary_f1_tol1']:.4f}   (tolerance 1)",
+        f"  segment count error    {r['segment_count_error']:.3f}  (mean |pred - gold| segments)",
+    ])
+
+
+def score_file(file: str, demos: dict, split: str) -> dict[str, Any]:
+    """Metrics of every record of `file` against the gold segmentation of its demo."""
+    from sl3.segment.metrics import segmentation_metrics
+
+    segs = _index_file(file)
+    pred, gold, ns = [], [], []
+    for i, s in enumerate(segs):
+        d = demos.get(s.demo_id)
+        if d is None:
+            raise DataError(f"{file}: record {i} names demo {s.demo_id!r}, which split {split} does not have")
+        if len(d.actions) != s.n_actions:
+            raise DataError(f"{file}: record {i} ({s.demo_id}) has n_actions={s.n_actions}, the demo has "
+                            f"{len(d.actions)}")
+        pred.append(list(s.boundaries))
+        gold.append(list(d.gold_boundaries))
+        ns.append(s.n_actions)
+    if not segs:
+        raise DataError(f"{file}: no segmentations to score")
+    return {"file": str(file), "split": split, **segmentation_metrics(pred, gold, ns)}
+
+
+def _score(args: argparse.Namespace) -> int:
+    from sl3.cli import emit
+
+    emit(score_file(args.file, _demo_map(args), args.split), args.json, _render_scores)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - convenience
+    from sl3.cli import main as sl3_main
+
+    return sl3_main(["segment", *(argv or [])])

@@ -1,0 +1,199 @@
+"""First-iteration segmentation by an HMM fitted with Baum-Welch (paper section 3 and Appendix B).
+
+The paper fits a 3-state discrete HMM to the low-level action sequences and puts a segment boundary at
+every change of hidden state. Plain, that over-segments ALFRED badly: with 12 action symbols the states
+specialise in "move ahead" vs "rotate", and the Viterbi path flips between them inside one navigation
+leg (dozens of segments per demo where the truth has about 7). The choices below, all unsupervised
+(no gold boundary is used to fit; see docs/segmentation.md for each one's measured effect), fix that:
+
+- symbols: what the HMM emits per action. "action": the 12 action names (the paper); "coarse": the five
+  navigation actions merged into one NAV symbol plus the 7 interaction names; "navint": NAV vs INTERACT.
+- self_transition / sticky: the initial transition matrix puts `self_transition` on its diagonal, and
+  `sticky` pseudo-counts are added to the diagonal of the Dirichlet transition prior (MAP Baum-Welch),
+  so that EM prefers states that last.
+- boundaries: "state" puts a boundary at every change of hidden state (the paper); "kind" first names
+  each state NAV or INTERACT by where most of its emission mass lies (the environment's own split of its
+  action space, not gold data) and puts a boundary only where the kind changes, plus every change of
+  state inside interaction stretches when `split_interactions` is set.
+- min_segment: segments shorter than this many actions are merged into the previous segment.
+
+hmmlearn's CategoricalHMM does the Baum-Welch fit and the Viterbi decode (C loops; a whole split fits
+in seconds). Deterministic for a given seed.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field
+from typing import Iterable, Literal, Sequence
+
+import numpy as np
+
+from sl3.alfred.language import INTERACTION_ACTIONS, NAVIGATION_ACTIONS
+
+SymbolSet = Literal["action", "coarse", "navint"]
+BoundaryRule = Literal["state", "kind"]
+
+_ACTIONS: tuple[str, ...] = tuple(NAVIGATION_ACTIONS) + tuple(INTERACTION_ACTIONS)
+
+
+@dataclass(frozen=True)
+class HMMConfig:
+    """Options of the HMM segmenter (module docstring). The defaults are the chosen configuration."""
+
+    n_states: int = 3
+    symbols: SymbolSet = "action"
+    self_transition: float | None = 0.9
+    sticky: float = 0.0
+    boundaries: BoundaryRule = "kind"
+    split_interactions: bool = True
+    min_segment: int = 1
+    n_iter: int = 30
+    tol: float = 1.0  # stop when the total log-likelihood (over ~300k actions on train) gains < 1 nat
+    seed: int = 0
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+PAPER = HMMConfig(self_transition=None, boundaries="state", split_interactions=False)
+
+
+def symbol_table(symbols: SymbolSet) -> dict[str, int]:
+    """Action name -> emission symbol id for a symbol set."""
+    if symbols == "action":
+        return {a: i for i, a in enumerate(_ACTIONS)}
+    if symbols == "coarse":
+        table = {a: 0 for a in NAVIGATION_ACTIONS}
+        table.update({a: 1 + i for i, a in enumerate(INTERACTION_ACTIONS)})
+        return table
+    if symbols == "navint":
+        return {a: (1 if a in INTERACTION_ACTIONS else 0) for a in _ACTIONS}
+    raise ValueError(f"unknown symbol set {symbols!r}; expected action, coarse or navint")
+
+
+def encode(actions: Sequence[str], symbols: SymbolSet) -> np.ndarray:
+    """Symbol ids (n,) of one action-name sequence."""
+    table = symbol_table(symbols)
+    try:
+        return np.fromiter((table[a] for a in actions), dtype=np.int64, count=len(actions))
+    except KeyError as exc:
+        raise ValueError(f"unknown action {exc.args[0]!r}") from None
+
+
+@dataclass
+class HMMSegmenter:
+    """Fit once on many action sequences, then segment any sequence (`segment` / `segment_many`)."""
+
+    config: HMMConfig = field(default_factory=HMMConfig)
+    model: object | None = None
+    state_kind: np.ndarray | None = None  # (n_states,) bool: True where a state is an INTERACT state
+
+    def fit(self, sequences: Iterable[Sequence[str]]) -> HMMSegmenter:
+        from hmmlearn.hmm import CategoricalHMM
+
+        c = self.config
+        seqs = [encode(s, c.symbols) for s in sequences if len(s)]
+        if not seqs:
+            raise ValueError("no action sequences to fit the HMM on")
+        n_symbols = len(set(symbol_table(c.symbols).values()))
+        k = c.n_states
+        prior = np.ones((k, k)) + c.sticky * np.eye(k)
+        init_params = "se" if c.self_transition is not None else "ste"
+        model = CategoricalHMM(
+            n_components=k,
+            n_features=n_symbols,
+            transmat_prior=prior,
+            n_iter=c.n_iter,
+            tol=c.tol,
+            random_state=c.seed,
+            init_params=init_params,
+            params="ste",
+            implementation="scaling",  # ~8x faster than "log" on ALFRED train, same fixed point
+        )
+        if c.self_transition is not None:
+            off = (1.0 - c.self_transition) / (k - 1) if k > 1 else 0.0
+            model.transmat_ = np.full((k, k), off) + np.eye(k) * (c.self_transition - off)
+        X = np.concatenate(seqs)[:, None]
+        lengths = [len(s) for s in seqs]
+        # hmmlearn logs a warning per non-monotone EM step (MAP priors make that expected); keep stderr clean.
+        logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+        model.fit(X, lengths)
+        self.model = model
+        self.state_kind = self._state_kinds(model.emissionprob_)
+        return self
+
+    def _state_kinds(self, emission: np.ndarray) -> np.ndarray:
+        table = symbol_table(self.config.symbols)
+        inter = sorted({table[a] for a in INTERACTION_ACTIONS})
+        return emission[:, inter].sum(axis=1) > 0.5
+
+    def states(self, sequences: Sequence[Sequence[str]]) -> list[np.ndarray]:
+        """Viterbi state sequence of each action sequence."""
+        if self.model is None:
+            raise RuntimeError("fit the HMMSegmenter first")
+        seqs = [encode(s, self.config.symbols) for s in sequences]
+        nonempty = [s for s in seqs if len(s)]
+        if not nonempty:
+            return [np.zeros(0, dtype=np.int64) for _ in seqs]
+        X = np.concatenate(nonempty)[:, None]
+        path = self.model.predict(X, [len(s) for s in nonempty])  # type: ignore[attr-defined]
+        out, pos = [], 0
+        for s in seqs:
+            out.append(path[pos : pos + len(s)])
+            pos += len(s)
+        return out
+
+    def boundaries_from_states(self, states: np.ndarray, actions: Sequence[str]) -> list[int]:
+        """Segment starts 0 < i < n from a state path, by the configured rule, then min_segment merging."""
+        c = self.config
+        n = len(states)
+        if c.boundaries == "state":
+            cuts = [i for i in range(1, n) if states[i] != states[i - 1]]
+        elif c.boundaries == "kind":
+            assert self.state_kind is not None
+            kind = self.state_kind[states]
+            cuts = []
+            for i in range(1, n):
+                if kind[i] != kind[i - 1]:
+                    cuts.append(i)
+                elif c.split_interactions and kind[i] and states[i] != states[i - 1]:
+                    cuts.append(i)
+        else:
+            raise ValueError(f"unknown boundary rule {c.boundaries!r}")
+        return merge_short(cuts, n, c.min_segment)
+
+    def segment_many(self, sequences: Sequence[Sequence[str]]) -> list[list[int]]:
+        """Boundaries of each action sequence (a list of action names)."""
+        return [self.boundaries_from_states(st, s) for st, s in zip(self.states(sequences), sequences)]
+
+    def segment(self, actions: Sequence[str]) -> list[int]:
+        return self.segment_many([actions])[0]
+
+
+def merge_short(boundaries: Sequence[int], n: int, min_len: int) -> list[int]:
+    """Drop boundaries so that every segment but possibly the only one has >= min_len actions.
+
+    A short segment joins the previous one (the first segment joins the next), left to right.
+    """
+    if min_len <= 1:
+        return list(boundaries)
+    out: list[int] = []
+    start = 0
+    for b in list(boundaries) + [n]:
+        if b - start < min_len:
+            if b == n and out:  # last segment too short: merge it into the previous one
+                out.pop()
+            continue  # this segment is extended to the next cut
+        if b != n:
+            out.append(b)
+        start = b
+    return out
+
+
+def fit_and_segment(
+    sequences: Sequence[Sequence[str]], config: HMMConfig | None = None, fit_on: Sequence[Sequence[str]] | None = None
+) -> list[list[int]]:
+    """Fit on `fit_on` (default: the sequences themselves, as the paper does on train) and segment."""
+    seg = HMMSegmenter(config or HMMConfig()).fit(fit_on if fit_on is not None else sequences)
+    return seg.segment_many(sequences)

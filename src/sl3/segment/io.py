@@ -1,0 +1,151 @@
+"""The segmentations file: JSON lines, one demonstration a line (docs/TEAM_NOTES.md).
+
+    {"demo_id": str, "n_actions": int, "boundaries": [i, ...], "labels": [str, ...] | null,
+     "method": "hmm" | "gold" | "dp"}
+
+`boundaries` are the sorted action indices 0 < i < n_actions where a new segment starts; `labels`,
+when known, has one string per segment (len(boundaries) + 1). A path ending in .gz is gzip-compressed.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Iterable, Iterator
+
+from sl3.errors import DataError
+
+METHODS = ("hmm", "gold", "dp")
+_KEYS = ("demo_id", "n_actions", "boundaries", "labels", "method")
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """One demonstration's segmentation (see the module docstring for the rules)."""
+
+    demo_id: str
+    n_actions: int
+    boundaries: tuple[int, ...]
+    labels: tuple[str, ...] | None
+    method: str
+
+    @property
+    def num_segments(self) -> int:
+        return len(self.boundaries) + 1
+
+    def segments(self) -> list[tuple[int, int]]:
+        """(start, stop) action ranges of the segments, in order."""
+        edges = [0, *self.boundaries, self.n_actions]
+        return list(zip(edges[:-1], edges[1:]))
+
+    def to_json(self) -> dict:
+        return {
+            "demo_id": self.demo_id,
+            "n_actions": self.n_actions,
+            "boundaries": list(self.boundaries),
+            "labels": list(self.labels) if self.labels is not None else None,
+            "method": self.method,
+        }
+
+
+def _problem(obj: object) -> str | None:
+    """The first rule `obj` breaks, or None when it is a valid segmentation record."""
+    if not isinstance(obj, dict):
+        return "a line must be a JSON object"
+    missing = [k for k in _KEYS if k not in obj]
+    if missing:
+        return f"missing key(s) {missing}"
+    extra = sorted(set(obj) - set(_KEYS))
+    if extra:
+        return f"unknown key(s) {extra}"
+    if not isinstance(obj["demo_id"], str) or not obj["demo_id"]:
+        return "demo_id must be a non-empty string"
+    n = obj["n_actions"]
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        return f"n_actions must be an integer >= 1, got {n!r}"
+    b = obj["boundaries"]
+    if not isinstance(b, list) or any(not isinstance(i, int) or isinstance(i, bool) for i in b):
+        return "boundaries must be a list of integers"
+    if any(not 0 < i < n for i in b):
+        return f"boundaries must lie in 0 < i < n_actions={n}, got {b}"
+    if any(x >= y for x, y in zip(b, b[1:])):
+        return f"boundaries must be strictly increasing, got {b}"
+    labels = obj["labels"]
+    if labels is not None:
+        if not isinstance(labels, list) or any(not isinstance(s, str) for s in labels):
+            return "labels must be null or a list of strings"
+        if len(labels) != len(b) + 1:
+            return f"labels must have one string per segment ({len(b) + 1}), got {len(labels)}"
+    if obj["method"] not in METHODS:
+        return f"method must be one of {list(METHODS)}, got {obj['method']!r}"
+    return None
+
+
+def validate(seg: Segmentation) -> None:
+    """Raise ValueError if `seg` breaks a rule of the file format."""
+    problem = _problem(seg.to_json())
+    if problem:
+        raise ValueError(f"segmentation {seg.demo_id!r}: {problem}")
+
+
+def _open(path: Path, mode: str, gz: bool | None = None) -> IO[str]:
+    if path.suffix == ".gz" if gz is None else gz:
+        return gzip.open(path, mode + "t", encoding="utf-8")  # type: ignore[return-value]
+    return open(path, mode, encoding="utf-8")
+
+
+def iter_segmentations(path: str | Path) -> Iterator[Segmentation]:
+    """Read records one by one; DataError names the file, the line number and the rule broken."""
+    path = Path(path)
+    if not path.exists():
+        raise DataError(f"{path}: no such segmentations file")
+    seen: dict[str, int] = {}
+    with _open(path, "r") as f:
+        for lineno, line in enumerate(f, start=1):
+            if not line.strip():
+                continue
+            try:
+                obj = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise DataError(f"{path}:{lineno}: not valid JSON ({exc.msg})") from None
+            problem = _problem(obj)
+            if problem:
+                raise DataError(f"{path}:{lineno}: {problem}")
+            if obj["demo_id"] in seen:
+                raise DataError(
+                    f"{path}:{lineno}: duplicate demo_id {obj['demo_id']!r} (first on line {seen[obj['demo_id']]})"
+                )
+            seen[obj["demo_id"]] = lineno
+            yield Segmentation(
+                demo_id=obj["demo_id"],
+                n_actions=obj["n_actions"],
+                boundaries=tuple(obj["boundaries"]),
+                labels=tuple(obj["labels"]) if obj["labels"] is not None else None,
+                method=obj["method"],
+            )
+
+
+def read_segmentations(path: str | Path) -> list[Segmentation]:
+    """All records of a segmentations file, in file order (see `iter_segmentations`)."""
+    return list(iter_segmentations(path))
+
+
+def write_segmentations(path: str | Path, segmentations: Iterable[Segmentation]) -> int:
+    """Write records (validated first; ValueError on a bad one), one JSON object a line. Returns the count."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    count = 0
+    seen: set[str] = set()
+    tmp = path.with_name(path.name + ".tmp")
+    with _open(tmp, "w", gz=path.suffix == ".gz") as f:
+        for seg in segmentations:
+            validate(seg)
+            if seg.demo_id in seen:
+                raise ValueError(f"duplicate demo_id {seg.demo_id!r}")
+            seen.add(seg.demo_id)
+            f.write(json.dumps(seg.to_json()) + "\n")
+            count += 1
+    tmp.replace(path)  # never leave a half-written file under the final name
+    return count

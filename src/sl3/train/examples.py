@@ -1,0 +1,90 @@
+"""From demonstrations, segmentations and labels to the training examples of each model.
+
+A segmentation of a demonstration is its `boundaries` (sorted action indices 0 < i < n where a new
+segment starts) and, once known, one `label` (a description) per segment. Annotated demonstrations keep
+their given descriptions; unannotated ones get q's labels (paper §3, "Labeling").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+from sl3.alfred.demos import Demonstration
+from sl3.alfred.language import ActionSpec, action_spec
+from sl3.segment.io import Segmentation
+
+
+def gold_segmentation(d: Demonstration, with_labels: bool = True) -> Segmentation:
+    return Segmentation(d.demo_id, len(d.actions), d.gold_boundaries,
+                        d.descriptions if with_labels else None, "gold")
+
+
+def relabel(s: Segmentation, labels: Sequence[str] | None, method: str | None = None) -> Segmentation:
+    """The same boundaries with new labels (one per segment)."""
+    if labels is not None and len(labels) != s.num_segments:
+        raise ValueError(f"{s.demo_id}: {len(labels)} labels for {s.num_segments} segments")
+    return Segmentation(s.demo_id, s.n_actions, s.boundaries, None if labels is None else tuple(labels),
+                        method or s.method)
+
+
+@dataclass(frozen=True)
+class SegmentExample:
+    """pi_E's example: a description and the actions of one segment, with where its observations are."""
+
+    description: str
+    actions: tuple[ActionSpec, ...]
+    task_id: str
+    start: int  # index of the segment's first action in the trajectory
+
+
+@dataclass(frozen=True)
+class PlanExample:
+    """pi_C's example: a goal and its plan."""
+
+    goal: str
+    plan: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ProposalExample:
+    """q's example: goal, a segment's actions, the next segment's actions (or None), its description."""
+
+    goal: str
+    segment: tuple[ActionSpec, ...]
+    next_segment: tuple[ActionSpec, ...] | None
+    description: str
+
+
+def demo_specs(d: Demonstration) -> tuple[ActionSpec, ...]:
+    return tuple(action_spec(a) for a in d.actions)
+
+
+def segment_examples(d: Demonstration, s: Segmentation) -> list[SegmentExample]:
+    if s.labels is None:
+        raise ValueError(f"{d.demo_id}: segmentation has no labels")
+    specs = demo_specs(d)
+    return [SegmentExample(lab, specs[a:b], d.trajectory.task_id, a) for (a, b), lab in zip(s.segments(), s.labels)]
+
+
+def plan_example(d: Demonstration, s: Segmentation) -> PlanExample:
+    if s.labels is None:
+        raise ValueError(f"{d.demo_id}: segmentation has no labels")
+    return PlanExample(d.goal, s.labels)
+
+
+def proposal_inputs(d: Demonstration, s: Segmentation) -> list[tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None]]:
+    """(goal, segment actions, next segment actions) for every segment of a demonstration."""
+    specs = demo_specs(d)
+    spans = s.segments()
+    out = []
+    for i, (a, b) in enumerate(spans):
+        nxt = specs[spans[i + 1][0] : spans[i + 1][1]] if i + 1 < len(spans) else None
+        out.append((d.goal, specs[a:b], nxt))
+    return out
+
+
+def proposal_examples(d: Demonstration, s: Segmentation) -> list[ProposalExample]:
+    if s.labels is None:
+        raise ValueError(f"{d.demo_id}: segmentation has no labels")
+    return [ProposalExample(g, seg, nxt, lab) for (g, seg, nxt), lab in zip(proposal_inputs(d, s), s.labels)]

@@ -1,0 +1,114 @@
+"""Fitting one model "to convergence" (paper §3, "Param update"): AdamW, early stopping on the dev split.
+
+The objective is the paper's: the sum over examples of their log-likelihood (eq. 2-4), here divided by the
+number of examples in a batch. Each epoch ends with the dev objective; the weights of the best dev epoch
+are kept, and training stops after `patience` epochs without improvement.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import torch
+from tqdm.auto import tqdm
+
+from sl3.train.checkpoint import MetricsLog
+from sl3.train.distributed import World, all_reduce_grads, all_reduce_sum
+
+# log_likelihood(model, examples) -> (B,) tensor of per-example log-likelihoods
+LikelihoodFn = Callable[[Any, Sequence[Any]], torch.Tensor]
+
+
+@dataclass
+class FitSettings:
+    lr: float
+    weight_decay: float
+    batch_size: int
+    max_epochs: int
+    patience: int
+    seed: int
+    grad_clip: float = 1.0
+
+
+def _dev_objective(model: Any, fn: LikelihoodFn, dev: Sequence[Any], batch: int, world: World) -> float:
+    """Mean negative log-likelihood per example on the dev examples (all ranks together)."""
+    model.eval()
+    total = 0.0
+    mine = list(dev[world.rank :: world.size])
+    with torch.no_grad():
+        for i in range(0, len(mine), batch):
+            total += float(-fn(model, mine[i : i + batch]).sum())
+    total = all_reduce_sum(total, world)
+    return total / max(1, len(dev))
+
+
+def fit(
+    model: Any,
+    fn: LikelihoodFn,
+    train: Sequence[Any],
+    dev: Sequence[Any],
+    settings: FitSettings,
+    name: str,
+    log: MetricsLog,
+    world: World,
+    phase: str,
+) -> dict[str, Any]:
+    """Train `model` on `train` examples; returns a summary. Deterministic given settings.seed."""
+    if not train:
+        log.log(phase=phase, model=name, event="skipped", reason="no training examples")
+        return {"model": name, "epochs": 0, "best_dev": None}
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=settings.lr, weight_decay=settings.weight_decay, eps=1e-8)
+    gen = torch.Generator().manual_seed(settings.seed)
+    best = math.inf
+    best_state = copy.deepcopy(model.state_dict())
+    bad_epochs = 0
+    epochs_run = 0
+    b = settings.batch_size
+    for epoch in range(1, settings.max_epochs + 1):
+        model.train()
+        order = torch.randperm(len(train), generator=gen).tolist()
+        # dropout masks from a per-epoch stream, so a resumed or sharded run draws the same ones
+        torch.manual_seed(settings.seed * 1000 + epoch)
+        total, seen = 0.0, 0
+        batches = range(0, len(order), b)
+        bar = tqdm(batches, desc=f"{phase} {name} epoch {epoch}", file=sys.stderr, leave=False,
+                   disable=not world.is_main, unit="batch")
+        for start in bar:
+            idx = order[start : start + b]
+            mine = [train[i] for i in idx[world.rank :: world.size]]
+            opt.zero_grad(set_to_none=True)
+            if mine:
+                loss = -fn(model, mine).sum() / len(idx)
+                loss.backward()
+                total += float(loss) * len(idx)
+            all_reduce_grads(params, world)
+            if settings.grad_clip:
+                torch.nn.utils.clip_grad_norm_(params, settings.grad_clip)
+            opt.step()
+            seen += len(mine)
+            if world.is_main and seen:
+                bar.set_postfix(nll=f"{total / max(1, start + len(idx)):.3f}")
+        train_nll = all_reduce_sum(total, world) / len(train)
+        dev_nll = _dev_objective(model, fn, dev, b, world) if dev else train_nll
+        epochs_run = epoch
+        improved = dev_nll < best - 1e-6
+        if improved:
+            best, bad_epochs = dev_nll, 0
+            best_state = copy.deepcopy(model.state_dict())
+        else:
+            bad_epochs += 1
+        log.log(phase=phase, model=name, epoch=epoch, train_nll=round(train_nll, 5), dev_nll=round(dev_nll, 5),
+                best=improved, examples=len(train), dev_examples=len(dev))
+        if world.is_main:
+            print(f"[{phase}] {name} epoch {epoch}: train nll {train_nll:.3f}  dev nll {dev_nll:.3f}"
+                  f"{'  *' if improved else ''}", file=sys.stderr)
+        if bad_epochs >= settings.patience:
+            break
+    model.load_state_dict(best_state)
+    model.eval()
+    return {"model": name, "epochs": epochs_run, "best_dev": best}

@@ -1,0 +1,59 @@
+"""The first segmentation (Algorithm 1, t = 1): an HMM fitted by Baum-Welch (paper Appendix B).
+
+The HMM is fitted, unsupervised, on the action sequences of the run's train demonstrations. Unannotated
+demos take its segmentation as it is (their number of segments is then inferred, not given). An annotated
+demo comes with K descriptions and no alignment, so its HMM segmentation is adjusted to exactly K segments:
+while there are too many, the adjacent pair whose merge is shortest is merged; while too few, the longest
+segment is split in two at its middle. No gold boundary is used.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from sl3.segment.hmm import HMMConfig, HMMSegmenter
+from sl3.segment.io import Segmentation
+from sl3.train.checkpoint import MetricsLog
+from sl3.train.distributed import World
+from sl3.train.setup import RunData
+
+
+def adjust_to_count(boundaries: Sequence[int], n: int, k: int) -> list[int]:
+    """Boundaries of exactly k segments (1 <= k <= n) derived from `boundaries` (see module docstring)."""
+    if not 1 <= k <= n:
+        raise ValueError(f"cannot cut {n} actions into {k} non-empty segments")
+    cuts = [0, *sorted(set(boundaries)), n]
+    while len(cuts) - 1 > k:
+        # merge the adjacent pair of segments with the shortest combined length (earliest on ties)
+        j = min(range(1, len(cuts) - 1), key=lambda i: (cuts[i + 1] - cuts[i - 1], i))
+        del cuts[j]
+    while len(cuts) - 1 < k:
+        j = max(range(len(cuts) - 1), key=lambda i: (cuts[i + 1] - cuts[i], -i))
+        mid = (cuts[j] + cuts[j + 1]) // 2
+        cuts.insert(j + 1, mid)
+    return cuts[1:-1]
+
+
+def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str) -> dict[str, Segmentation]:
+    cfg = data.config
+    hcfg = HMMConfig(seed=cfg.seed)
+    demos = data.all_demos
+    # One fit per run, on its train demos' action sequences (each trajectory once).
+    seen: dict[str, list[str]] = {}
+    for d in data.train_demos:
+        seen.setdefault(d.trajectory.task_id, [a.action for a in d.actions])
+    segmenter = HMMSegmenter(hcfg).fit(list(seen.values()))
+    free = segmenter.segment_many([[a.action for a in d.actions] for d in demos])
+    out: dict[str, Segmentation] = {}
+    adjusted = 0
+    for d, b in zip(demos, free):
+        n = len(d.actions)
+        if d.demo_id in data.annotated_ids:
+            k = len(d.descriptions)
+            bb = adjust_to_count(b, n, k)
+            adjusted += len(bb) != len(b)
+            out[d.demo_id] = Segmentation(d.demo_id, n, tuple(bb), tuple(d.descriptions), "hmm")
+        else:
+            out[d.demo_id] = Segmentation(d.demo_id, n, tuple(b), None, "hmm")
+    log.log(phase=phase, event="hmm", config=hcfg.to_json(), demos=len(demos), annotated_adjusted=adjusted)
+    return out

@@ -1,0 +1,317 @@
+"""Algorithm 1 of the paper, whole: (SL)^3 training by block coordinate ascent on eq. 2-4.
+
+Phases, each followed by an atomic checkpoint (so `sl3 train --resume RUN` continues a killed run):
+
+    it1.segment   first segmentation: the HMM (Appendix B); annotated demos are cut into exactly K segments
+    init_q        initialise q on the annotated demos (Algorithm 1, "Initialization")
+    it1.label     label the unannotated segments with q's argmax (§3 "Labeling")
+    it1.update    fit pi_C, pi_E and q to convergence, early stopping on the dev floor plans (§3 "Param update")
+    it2.segment   the DP of Algorithm 2 with pi_E's segment scores, on annotated and unannotated demos
+    it2.label, it2.update, ...
+
+(The first segmentation comes before q's initialisation because q is fit to the annotated demos' segments.)
+Each phase reseeds every RNG from (seed, phase), so a resumed run reaches the same models as an
+uninterrupted one. Variants and ablations (paper §4) are flags of the same run: --no-latent,
+--gold-alignments, --no-pretrain; the baselines seq2seq and seq2seq2seq live in `sl3.train.baselines`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import random
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from sl3.alfred.demos import Demonstration
+from sl3.segment.dp import max_alignment
+from sl3.segment.io import Segmentation, read_segmentations, write_segmentations
+from sl3.segment.metrics import segmentation_metrics
+from sl3.train.checkpoint import MetricsLog, RunState
+from sl3.train.distributed import World, barrier, shard, unshard
+from sl3.train.examples import (
+    gold_segmentation,
+    plan_example,
+    proposal_examples,
+    proposal_inputs,
+    relabel,
+    segment_examples,
+)
+from sl3.train.fit import FitSettings, fit
+from sl3.train.setup import RunData, RunModels, load_models, save_models
+
+
+class StopAfterPhase(Exception):
+    """Raised (for tests of resumption) after the checkpoint of a chosen phase."""
+
+
+def phase_seed(seed: int, phase: str) -> int:
+    return int.from_bytes(hashlib.sha256(f"{seed}/{phase}".encode()).digest()[:4], "little")
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % (2**32))
+    torch.manual_seed(seed)
+
+
+def sl3_phases(iterations: int) -> list[str]:
+    phases = ["it1.segment", "init_q", "it1.label", "it1.update"]
+    for t in range(2, iterations + 1):
+        phases += [f"it{t}.segment", f"it{t}.label", f"it{t}.update"]
+    return phases
+
+
+@dataclass
+class SL3Trainer:
+    data: RunData
+    models: RunModels
+    run_dir: Path
+    world: World
+    log: MetricsLog
+    segs: dict[str, Segmentation] = field(default_factory=dict)
+
+    @property
+    def cfg(self):  # noqa: ANN201
+        return self.data.config
+
+    # ------------------------------------------------------------------ bookkeeping
+
+    def seg_path(self, phase: str) -> Path:
+        it, step = phase.split(".")
+        name = f"{it}.jsonl" if step == "label" else f"{it}.{step}.jsonl"
+        return self.run_dir / "segmentations" / name
+
+    def restore(self, done: Sequence[str]) -> None:
+        """Reload the latest segmentations written by the completed phases."""
+        for phase in reversed(done):
+            if phase.endswith((".segment", ".label")) and self.seg_path(phase).exists():
+                self.segs = {s.demo_id: s for s in read_segmentations(self.seg_path(phase))}
+                return
+
+    def checkpoint(self, phase: str, state: RunState, wrote_models: bool) -> None:
+        if self.world.is_main:
+            if phase.endswith((".segment", ".label")):
+                order = [d.demo_id for d in self.data.all_demos if d.demo_id in self.segs]
+                write_segmentations(self.seg_path(phase), (self.segs[i] for i in order))
+            if wrote_models:
+                save_models(self.models, self.run_dir)
+            state.done.append(phase)
+            state.save(self.run_dir)
+        barrier(self.world)
+
+    def fit_settings(self, seed: int, epochs: int | None = None) -> FitSettings:
+        c = self.cfg
+        return FitSettings(lr=c.lr, weight_decay=c.weight_decay, batch_size=c.batch_size,
+                           max_epochs=epochs or c.max_epochs, patience=c.patience, seed=seed)
+
+    # ------------------------------------------------------------------ phases
+
+    def segment(self, it: int, phase: str) -> None:
+        d = self.data
+        if self.cfg.gold_alignments:
+            new = {x.demo_id: gold_segmentation(x, with_labels=x.demo_id in d.annotated_ids) for x in d.all_demos}
+            for x in d.all_demos:
+                if x.demo_id not in d.annotated_ids and x.demo_id in self.segs:
+                    new[x.demo_id] = relabel(new[x.demo_id], self.segs[x.demo_id].labels
+                                             if self.segs[x.demo_id].num_segments == new[x.demo_id].num_segments
+                                             else None)
+            self.segs = new
+        elif it == 1:
+            from sl3.train.initial import first_segmentation
+
+            self.segs = first_segmentation(d, self.world, self.log, phase)
+        else:
+            self.segs = self.dp_segment(phase)
+        self.log_segmentation(phase)
+
+    def dp_targets(self) -> list[Demonstration]:
+        d = self.data
+        return [x for x in d.all_demos if x.demo_id in d.annotated_ids or not self.cfg.no_latent]
+
+    def dp_segment(self, phase: str) -> dict[str, Segmentation]:
+        """Algorithm 2: the max-probability monotonic alignment of each demo's actions to its
+        descriptions (given, or imputed by the last labelling) under pi_E's segment scores."""
+        ex = self.models.executor
+        assert ex is not None
+        ex.eval()
+        targets = self.dp_targets()
+        mine = shard(targets, self.world)
+        big_l = self.cfg.max_segment_len
+        out: list[Segmentation] = []
+        infeasible = 0
+        for demo in tqdm(mine, desc=f"{phase} DP", file=sys.stderr, disable=not self.world.is_main, unit="demo"):
+            old = self.segs[demo.demo_id]
+            labels = demo.descriptions if demo.demo_id in self.data.annotated_ids else old.labels
+            assert labels is not None
+            n, m = len(demo.actions), len(labels)
+            obs = self.data.store.demo(demo.trajectory.task_id)
+            specs = [s for s in _specs(demo)]
+            # A demo that cannot be cut into m segments of at most L actions gets the exact DP without the
+            # length bound (O(n^2 m) for that demo only) rather than being left out.
+            length = big_l if n <= m * big_l else n - m + 1
+            infeasible += length != big_l
+            scores = ex.score_segments(list(labels), specs, obs, max_len=length)
+            ali = max_alignment(scores[None], [n], [m], max_len=length)
+            if not bool(ali.feasible[0]):  # only when n < m: keep the previous segmentation
+                out.append(relabel(old, labels, "dp"))
+                continue
+            out.append(Segmentation(demo.demo_id, n, tuple(ali.boundaries(0)), tuple(labels), "dp"))
+        merged = unshard(out, len(targets), self.world)
+        new = dict(self.segs)
+        new.update({s.demo_id: s for s in merged})
+        from sl3.train.distributed import all_reduce_sum
+
+        self.log.log(phase=phase, event="dp", demos=len(targets),
+                     unbounded_length=int(all_reduce_sum(infeasible, self.world)))
+        return new
+
+    def label(self, phase: str) -> None:
+        """q's argmax description for every segment of the unannotated demos (§3 "Labeling")."""
+        q = self.models.proposal
+        assert q is not None
+        q.eval()
+        d = self.data
+        targets = [x for x in d.all_demos if x.demo_id not in d.annotated_ids and not self.cfg.no_latent]
+        mine = shard(targets, self.world)
+        out: list[Segmentation] = []
+        bs = 64
+        items = [(x, inp) for x in mine for inp in [proposal_inputs(x, self.segs[x.demo_id])]]
+        flat = [(i, j, g, s, n) for i, (x, inp) in enumerate(items) for j, (g, s, n) in enumerate(inp)]
+        labels: list[list[str]] = [[""] * len(inp) for _, inp in items]
+        with torch.no_grad():
+            for k in tqdm(range(0, len(flat), bs), desc=f"{phase} q", file=sys.stderr,
+                          disable=not self.world.is_main, unit="batch"):
+                chunk = flat[k : k + bs]
+                texts = q.propose([c[2] for c in chunk], [list(c[3]) for c in chunk],
+                                  [None if c[4] is None else list(c[4]) for c in chunk])
+                for (i, j, *_), t in zip(chunk, texts):
+                    labels[i][j] = t
+        for (x, _), lab in zip(items, labels):
+            out.append(relabel(self.segs[x.demo_id], lab))
+        merged = unshard(out, len(targets), self.world)
+        self.segs.update({s.demo_id: s for s in merged})
+        for x in d.all_demos:  # annotated demos keep their given descriptions
+            if x.demo_id in d.annotated_ids:
+                self.segs[x.demo_id] = relabel(self.segs[x.demo_id], x.descriptions)
+        self.log.log(phase=phase, event="label", demos=len(targets), segments=len(flat))
+
+    def examples(self, demos: Sequence[Demonstration]) -> tuple[list[Any], list[Any], list[Any]]:
+        plans, segs, props = [], [], []
+        for x in demos:
+            s = self.segs.get(x.demo_id)
+            if s is None or s.labels is None:
+                continue
+            plans.append(plan_example(x, s))
+            segs.extend(segment_examples(x, s))
+            props.extend(proposal_examples(x, s))
+        return plans, segs, props
+
+    def update_demos(self, pool: Sequence[Demonstration]) -> list[Demonstration]:
+        if self.cfg.no_latent:
+            return [x for x in pool if x.demo_id in self.data.annotated_ids]
+        return list(pool)
+
+    def init_q(self, phase: str, seed: int) -> None:
+        d = self.data
+        train = [x for x in d.train_demos if x.demo_id in d.annotated_ids]
+        dev = [x for x in d.dev_demos if x.demo_id in d.annotated_ids]
+        _, _, props = self.examples(train)
+        _, _, dev_props = self.examples(dev)
+        fit(self.models.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.q_epochs),
+            "q", self.log, self.world, phase)
+
+    def update(self, phase: str, seed: int) -> None:
+        d = self.data
+        plans, segs, props = self.examples(self.update_demos(d.train_demos))
+        dplans, dsegs, dprops = self.examples(self.update_demos(d.dev_demos))
+        store = d.store
+        fit(self.models.controller, controller_ll, plans, dplans,
+            self.fit_settings(seed + 1, self.cfg.controller_epochs), "pi_C", self.log, self.world, phase)
+        fit(self.models.executor, executor_ll(store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
+            self.log, self.world, phase)
+        fit(self.models.proposal, proposal_ll, props, dprops, self.fit_settings(seed + 3, self.cfg.q_epochs),
+            "q", self.log, self.world, phase)
+
+    def log_segmentation(self, phase: str) -> None:
+        """Segmentation accuracy against gold (DESIGN.md §5): the evidence that latent inference works."""
+        d = self.data
+        groups = {
+            "unannotated": [x for x in d.train_demos if x.demo_id not in d.annotated_ids],
+            "annotated": [x for x in d.train_demos if x.demo_id in d.annotated_ids],
+        }
+        rec: dict[str, Any] = {"phase": phase, "event": "segmentation"}
+        for name, demos in groups.items():
+            demos = [x for x in demos if x.demo_id in self.segs]
+            if not demos:
+                continue
+            m = segmentation_metrics([self.segs[x.demo_id].boundaries for x in demos],
+                                     [x.gold_boundaries for x in demos], [len(x.actions) for x in demos])
+            rec[name] = {k: round(v, 4) if isinstance(v, float) else v for k, v in m.items()}
+        self.log.log(**rec)
+        if self.world.is_main:
+            parts = [f"{k} acc {v['accuracy']:.3f} ({v['n_demos']} demos)" for k, v in rec.items()
+                     if isinstance(v, dict)]
+            print(f"[{phase}] segmentation vs gold: " + "; ".join(parts), file=sys.stderr)
+
+    # ------------------------------------------------------------------ driver
+
+    def run(self, state: RunState, stop_after: str | None = None) -> None:
+        phases = sl3_phases(self.cfg.iterations)
+        self.restore(state.done)
+        for phase in phases:
+            if phase in state.done:
+                continue
+            seed = phase_seed(self.cfg.seed, phase)
+            seed_everything(seed)
+            if self.world.is_main:
+                print(f"== phase {phase}", file=sys.stderr)
+            self.log.log(phase=phase, event="start")
+            it = int(phase.split(".")[0][2:]) if phase.startswith("it") else 0
+            wrote = False
+            if phase == "init_q":
+                self.init_q(phase, seed)
+                wrote = True
+            elif phase.endswith(".segment"):
+                self.segment(it, phase)
+            elif phase.endswith(".label"):
+                self.label(phase)
+            elif phase.endswith(".update"):
+                self.update(phase, seed)
+                wrote = True
+            self.checkpoint(phase, state, wrote)
+            self.log.log(phase=phase, event="done")
+            if stop_after == phase:
+                raise StopAfterPhase(phase)
+
+
+def _specs(demo: Demonstration):  # noqa: ANN202
+    from sl3.train.examples import demo_specs
+
+    return demo_specs(demo)
+
+
+def controller_ll(model: Any, batch: Sequence[Any]) -> torch.Tensor:
+    return model.log_likelihood([b.goal for b in batch], [list(b.plan) for b in batch])
+
+
+def proposal_ll(model: Any, batch: Sequence[Any]) -> torch.Tensor:
+    return model.log_likelihood([b.goal for b in batch], [list(b.segment) for b in batch],
+                                [None if b.next_segment is None else list(b.next_segment) for b in batch],
+                                [b.description for b in batch])
+
+
+def executor_ll(store: Any) -> Callable[[Any, Sequence[Any]], torch.Tensor]:
+    def fn(model: Any, batch: Sequence[Any]) -> torch.Tensor:
+        return model.log_likelihood([b.description for b in batch], [list(b.actions) for b in batch],
+                                    [store.segment(b.task_id, b.start, len(b.actions)) for b in batch])
+
+    return fn
+
+
+__all__ = ["SL3Trainer", "StopAfterPhase", "load_models", "sl3_phases"]

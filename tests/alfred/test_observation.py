@@ -1,0 +1,54 @@
+"""Observation tensors: shapes, and the text decoded from them equals the text of the state."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sl3.alfred import observation as ob
+from sl3.alfred.language import OBJECT_CLASSES
+from sl3.alfred.sim import to_act
+from tests.alfred.test_sim_support import samples, world
+
+
+def test_constants() -> None:
+    assert ob.OBJECT_FEATURES > len(OBJECT_CLASSES) and ob.STATE_FEATURES > len(OBJECT_CLASSES)
+    assert ob.MAX_OBJECTS >= 32
+
+
+def test_tensors_match_text_along_expert_episodes() -> None:
+    for t in samples()[:4]:
+        w = world(t)
+        for a in t.low_actions:
+            o = ob.observe(w)
+            assert (
+                o["obs_feats"].shape == (ob.MAX_OBJECTS, ob.OBJECT_FEATURES)
+                and o["obs_feats"].dtype == np.float32
+            )
+            assert o["obs_mask"].shape == (ob.MAX_OBJECTS,) and o["obs_mask"].dtype == bool
+            assert o["state_feats"].shape == (ob.STATE_FEATURES,)
+            assert not o["obs_feats"][~o["obs_mask"]].any()
+            assert ob.features_text(o["obs_feats"], o["obs_mask"], o["state_feats"]) == ob.observation_text(w)
+            # class one-hot: one per listed object, the visible classes
+            v = w.view()
+            vis = sorted(w.objects[i].cls for i in np.flatnonzero(v.visible))[: ob.MAX_OBJECTS]
+            got = sorted(
+                OBJECT_CLASSES[int(np.argmax(r[: ob.NUM_CLASSES]))] for r in o["obs_feats"][o["obs_mask"]]
+            )
+            if len(vis) <= ob.MAX_OBJECTS:
+                assert got == vis
+            w.apply(to_act(a))
+
+
+def test_held_object_in_state() -> None:
+    t = samples()[1]
+    w = world(t)
+    for a in t.low_actions:
+        w.apply(to_act(a))
+        if a.action == "PickupObject":
+            break
+    s = ob.observe(w)["state_feats"]
+    assert (
+        s[ob.NUM_CLASSES] == 1.0
+        and OBJECT_CLASSES[int(np.argmax(s[: ob.NUM_CLASSES]))] == w.held_object().cls
+    )
+    assert "holding the" in ob.observation_text(w)

@@ -1,0 +1,22 @@
+"""Pictures: a PNG of a state and a GIF of an episode are written and readable."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PIL import Image
+
+from sl3.alfred.render import render_state, save_episode_gif, save_png
+from tests.alfred.test_sim_support import samples, world
+
+
+def test_png_and_gif(tmp_path: Path) -> None:
+    t = samples()[0]
+    w = world(t)
+    img = render_state(w)
+    assert img.ndim == 3 and img.shape[2] == 3 and img.std() > 0
+    png = save_png(w, tmp_path / "s.png")
+    assert Image.open(png).size[0] > 100
+    gif = save_episode_gif(world(t), t, tmp_path / "e.gif", every=25)
+    im = Image.open(gif)
+    assert im.n_frames >= 2

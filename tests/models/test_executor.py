@@ -1,0 +1,135 @@
+"""Executor: DP segment scores vs one step at a time, incremental vs full decoding, action codecs."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from sl3.alfred.language import OBJECT_CLASSES, ActionSpec
+from sl3.models.actions import ActionVocab, CompactActionCodec, TextActionCodec
+from sl3.models.backbones import build_tokenizer
+from sl3.models.config import BackboneConfig, ExecutorConfig
+from sl3.models.executor import Executor, Observations
+
+from .conftest import OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
+
+DESCS = ["Go to the fridge", "pick up the apple and put it away"]
+
+
+def _executor(mode: str, kind: str, t5_dir) -> Executor:
+    bb = BackboneConfig(kind=f"hf:{t5_dir}") if kind == "t5" else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
+    torch.manual_seed(0)
+    cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM)
+    return Executor(cfg, texts=DESCS, specs=SPECS).eval()
+
+
+def _at(obs, t):
+    f, m, s = obs
+    t = min(t, f.shape[0] - 1)
+    return f[t], m[t], s[t]
+
+
+@pytest.mark.parametrize("kind", ["tiny", "t5"])
+@pytest.mark.parametrize("mode", ["compact", "text"])
+def test_segment_scores_equal_one_step_at_a_time(mode, kind, t5_dir):
+    ex = _executor(mode, kind, t5_dir)
+    n, big_l = 5, 3
+    acts = random_actions(n, 1)
+    obs = synthetic_obs(n + 1, 2)
+    s = ex.score_segments(DESCS, acts, obs, max_len=big_l)
+    assert s.shape == (n, big_l, len(DESCS))
+    for k in range(n):
+        for j, desc in enumerate(DESCS):
+            state = ex.start(desc)
+            total = 0.0
+            for l_ in range(big_l):
+                if k + l_ + 1 > n:
+                    assert s[k, l_, j] == float("-inf")
+                    continue
+                lp, state = ex.force(state, *_at(obs, k + l_), acts[k + l_])
+                total += lp
+                # the segment (k, k+l+1] ends here: STOP is scored on a replay (states are single use)
+                ref = total + _stop_after(ex, desc, acts[k : k + l_ + 1], obs, k)
+                assert abs(float(s[k, l_, j]) - ref) < 1e-4, (k, l_, j)
+    chunked = ex.score_segments(DESCS, acts, obs, max_len=big_l, max_tokens=8)
+    torch.testing.assert_close(chunked, s, atol=1e-5, rtol=1e-5)
+    ll = ex.log_likelihood([DESCS[1]], [acts[1:4]], [Observations.coerce(obs).select(torch.arange(1, 5))])
+    assert abs(float(ll[0].detach()) - float(s[1, 2, 1])) < 1e-4
+
+
+def _stop_after(ex: Executor, desc, seg, obs, k) -> float:
+    """log pi_E(STOP | seg, tau): replay the segment one step at a time, then force STOP."""
+    state = ex.start(desc)
+    for t, a in enumerate(seg):
+        _, state = ex.force(state, *_at(obs, k + t), a)
+    lp, _ = ex.force(state, *_at(obs, k + len(seg)), None)
+    return lp
+
+
+@pytest.mark.parametrize("kind", ["tiny", "t5"])
+@pytest.mark.parametrize("mode", ["compact", "text"])
+def test_incremental_step_equals_full_decoding(mode, kind, t5_dir):
+    ex = _executor(mode, kind, t5_dir)
+    obs = synthetic_obs(6, 3)
+    state = ex.start(DESCS[0])
+    outs = []
+    for t in range(4):
+        out, state = ex.step(state, *_at(obs, t))
+        outs.append(out)
+        if out.stop:
+            break
+    steps = [o.tokens for o in outs if not o.stop]
+    emb = ex.embed_observations(Observations.coerce(obs).select(torch.arange(len(steps) + 1)))
+    with torch.no_grad():
+        logits, _, _, starts = ex._decode_windows(ex.encode_descriptions(DESCS[:1]), [steps], [emb])
+    logp = torch.log_softmax(logits[0], dim=-1)
+    for i, o in enumerate(outs):
+        torch.testing.assert_close(o.log_probs, logp[starts[0][i]], atol=1e-5, rtol=1e-4)
+        full_tokens = tuple(int(logp[starts[0][i] + p].masked_fill(_banned(ex, logp.shape[-1]), -1e9).argmax())
+                            for p in range(len(o.tokens)))
+        assert full_tokens == o.tokens
+        ref = sum(float(logp[starts[0][i] + p, tok]) for p, tok in enumerate(o.tokens))
+        assert abs(o.log_prob - ref) < 1e-4
+
+
+def _banned(ex, v):
+    m = torch.zeros(v, dtype=torch.bool)
+    m[list(ex.codec.never_predict)] = True
+    return m
+
+
+def test_decode_segment_stops_and_parses(t5_dir):
+    ex = _executor("compact", "tiny", t5_dir)
+    out = ex.decode_segment(DESCS[0], synthetic_obs(3, 4), max_steps=6)
+    assert len(out) <= 6 and all(a is None or isinstance(a, ActionSpec) for a in out)
+
+
+ALL_SPECS = SPECS + [ActionSpec("PickupObject", c) for c in OBJECT_CLASSES] + [
+    ActionSpec("PutObject", c, r) for c in OBJECT_CLASSES[:20] for r in ("Fridge", "CounterTop", "SinkBasin")
+]
+
+
+@pytest.mark.parametrize("kind", ["tiny", "minilm", "t5"])
+def test_text_actions_round_trip(kind, t5_dir):
+    from sl3.models.actions import step_text
+
+    cfg = BackboneConfig(kind={"t5": f"hf:{t5_dir}"}.get(kind, kind))
+    tok = build_tokenizer(cfg, [step_text(s) for s in ALL_SPECS] if kind == "tiny" else None)
+    codec = TextActionCodec(tok)
+    for s in ALL_SPECS:
+        toks = codec.step_tokens(s)
+        assert toks[-1] == codec.terminator_id and codec.stop_id not in toks
+        assert codec.parse(toks) == s
+    assert codec.parse(tok.encode("hello world.")) is None
+
+
+def test_compact_actions_round_trip(tmp_path):
+    vocab = ActionVocab(ALL_SPECS)
+    vocab.save(tmp_path)
+    loaded = ActionVocab.load(tmp_path)
+    codec = CompactActionCodec(loaded)
+    assert len(loaded) == len(vocab) == len(set(ALL_SPECS)) + ActionVocab.N_SPECIAL
+    for s in ALL_SPECS:
+        assert codec.parse(CompactActionCodec(vocab).step_tokens(s)) == s
+    assert codec.parse((codec.stop_id,)) is None
+    assert codec.step_tokens(ActionSpec("PickupObject", "NoSuchThing")) == (ActionVocab.UNK,)

@@ -1,0 +1,64 @@
+"""Each model overfits 20 examples to zero error (tiny backbone, a few hundred steps)."""
+
+from __future__ import annotations
+
+import torch
+
+from sl3.models.config import BackboneConfig, ControllerConfig, ExecutorConfig, ProposalConfig
+from sl3.models.controller import Controller
+from sl3.models.executor import Executor
+from sl3.models.proposal import Proposal
+
+from .conftest import OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
+
+BB = BackboneConfig(d_model=64, n_heads=4, d_ff=128, dropout=0.0)
+OBJECTS = ["apple", "mug", "knife", "bread", "egg"]
+PLACES = ["fridge", "sink", "table", "counter"]
+
+
+def _fit(model, loss_fn, steps: int, lr: float = 3e-3) -> float:
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=0.0)
+    model.train()
+    for _ in range(steps):
+        opt.zero_grad()
+        loss = loss_fn()
+        loss.backward()
+        opt.step()
+    model.eval()
+    return float(loss.detach())
+
+
+def test_executor_overfits_20_segments():
+    torch.manual_seed(0)
+    descs = [f"take the {o} to the {p}" for o in OBJECTS for p in PLACES]
+    acts = [random_actions(3 + i % 5, 100 + i) for i in range(20)]
+    obs = [synthetic_obs(len(a) + 1, 200 + i) for i, a in enumerate(acts)]
+    cfg = ExecutorConfig(backbone=BB, action_mode="compact", obs_dim=OBS_DIM, state_dim=STATE_DIM)
+    ex = Executor(cfg, texts=descs, specs=SPECS)
+    _fit(ex, lambda: ex.loss(descs, acts, obs), 120)
+    decoded = [ex.decode_segment(d, o, max_steps=12) for d, o in zip(descs, obs, strict=True)]
+    assert decoded == acts
+
+
+def test_controller_overfits_20_plans():
+    torch.manual_seed(0)
+    goals = [f"put a {o} in the {p}" for o in OBJECTS for p in PLACES]
+    plans = [
+        [f"Find the {o}", f"pick up the {o}"] + ([f"Go to the {p}"] if i % 2 else []) + [f"put it in the {p}"]
+        for i, (o, p) in enumerate((o, p) for o in OBJECTS for p in PLACES)
+    ]
+    c = Controller(ControllerConfig(backbone=BB), texts=goals + [d for p in plans for d in p])
+    _fit(c, lambda: c.loss(goals, plans), 150)
+    assert c.plans(goals) == [[c.tokenizer.decode(c.tokenizer.encode(d)) for d in p] for p in plans]
+
+
+def test_proposal_overfits_20_segments():
+    torch.manual_seed(0)
+    goals = [f"put a {o} in the {p}" for o in OBJECTS for p in PLACES]
+    segs = [random_actions(2 + i % 4, 300 + i) for i in range(20)]
+    nxt = [random_actions(2, 400 + i) if i % 3 else None for i in range(20)]
+    labels = [f"step {i % 4} of the {o}" for i, o in enumerate(o for o in OBJECTS for _ in PLACES)]
+    q = Proposal(ProposalConfig(backbone=BB), texts=goals + labels, specs=SPECS)
+    _fit(q, lambda: q.loss(goals, segs, nxt, labels), 150)
+    assert q.propose(goals, segs, nxt) == labels
+    assert q.propose(goals[:3], segs[:3], nxt[:3], beam_size=3) == labels[:3]
