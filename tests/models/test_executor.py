@@ -17,7 +17,11 @@ DESCS = ["Go to the fridge", "pick up the apple and put it away"]
 
 
 def _executor(mode: str, kind: str, t5_dir) -> Executor:
-    bb = BackboneConfig(kind=f"hf:{t5_dir}") if kind == "t5" else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
+    bb = (
+        BackboneConfig(kind=f"hf:{t5_dir}")
+        if kind == "t5"
+        else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
+    )
     torch.manual_seed(0)
     cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM)
     return Executor(cfg, texts=DESCS, specs=SPECS).eval()
@@ -85,8 +89,10 @@ def test_incremental_step_equals_full_decoding(mode, kind, t5_dir):
     logp = torch.log_softmax(logits[0], dim=-1)
     for i, o in enumerate(outs):
         torch.testing.assert_close(o.log_probs, logp[starts[0][i]], atol=1e-5, rtol=1e-4)
-        full_tokens = tuple(int(logp[starts[0][i] + p].masked_fill(_banned(ex, logp.shape[-1]), -1e9).argmax())
-                            for p in range(len(o.tokens)))
+        full_tokens = tuple(
+            int(logp[starts[0][i] + p].masked_fill(_banned(ex, logp.shape[-1]), -1e9).argmax())
+            for p in range(len(o.tokens))
+        )
         assert full_tokens == o.tokens
         ref = sum(float(logp[starts[0][i] + p, tok]) for p, tok in enumerate(o.tokens))
         assert abs(o.log_prob - ref) < 1e-4
@@ -104,9 +110,15 @@ def test_decode_segment_stops_and_parses(t5_dir):
     assert len(out) <= 6 and all(a is None or isinstance(a, ActionSpec) for a in out)
 
 
-ALL_SPECS = SPECS + [ActionSpec("PickupObject", c) for c in OBJECT_CLASSES] + [
-    ActionSpec("PutObject", c, r) for c in OBJECT_CLASSES[:20] for r in ("Fridge", "CounterTop", "SinkBasin")
-]
+ALL_SPECS = (
+    SPECS
+    + [ActionSpec("PickupObject", c) for c in OBJECT_CLASSES]
+    + [
+        ActionSpec("PutObject", c, r)
+        for c in OBJECT_CLASSES[:20]
+        for r in ("Fridge", "CounterTop", "SinkBasin")
+    ]
+)
 
 
 @pytest.mark.parametrize("kind", ["tiny", "minilm", "t5"])

@@ -48,7 +48,10 @@ def _outputs(model) -> list[torch.Tensor]:
             return [model.log_likelihood([GOAL], [SPECS[:3]], [SPECS[3:5]], [TEXTS[1]])]
         acts = random_actions(5, 0)
         obs = synthetic_obs(6, 0)
-        return [model.log_likelihood([TEXTS[1]], [acts], [obs]), model.score_segments(TEXTS[1:], acts, obs, 3)]
+        return [
+            model.log_likelihood([TEXTS[1]], [acts], [obs]),
+            model.score_segments(TEXTS[1:], acts, obs, 3),
+        ]
 
 
 @pytest.mark.parametrize("kind", ["tiny", "minilm", "t5"])

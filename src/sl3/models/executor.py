@@ -61,13 +61,28 @@ class Observations:
 
     @classmethod
     def coerce(cls, x: Any) -> Observations:
-        """From an Observations, a (obs_feats, obs_mask, state_feats) tuple or a dict with those keys."""
+        """From an Observations, an (obs_feats, obs_mask, state_feats) tuple or a dict with those keys
+        (torch tensors or numpy arrays, e.g. what sl3.alfred.observation exports)."""
         if isinstance(x, Observations):
             return x
         if isinstance(x, dict):
-            return cls(x["obs_feats"], x["obs_mask"], x["state_feats"])
+            x = (x["obs_feats"], x["obs_mask"], x["state_feats"])
         a, b, c = x
-        return cls(a, b, c)
+        return cls(
+            torch.as_tensor(a, dtype=torch.float32),
+            torch.as_tensor(b).bool(),
+            torch.as_tensor(c, dtype=torch.float32),
+        )
+
+    @classmethod
+    def stack(cls, steps: Sequence[Any]) -> Observations:
+        """From per-step observations ((K, F), (K,), (S,) each, as a tuple or dict)."""
+        parts = [cls.coerce(o) for o in steps]
+        return cls(
+            torch.stack([p.obs_feats for p in parts]),
+            torch.stack([p.obs_mask for p in parts]),
+            torch.stack([p.state_feats for p in parts]),
+        )
 
     def select(self, steps: Tensor) -> Observations:
         """Rows at ``steps`` (clamped to the last step)."""
@@ -299,7 +314,10 @@ class Executor(Saveable):
     def _segments_obs(self, observations: Sequence[Any], lengths: Sequence[int]) -> list[Tensor]:
         """Embeddings of the lengths[b] + 1 steps of each segment (the last observation reused if missing),
         computed in one batched call."""
-        parts = [Observations.coerce(o).select(torch.arange(n + 1)) for o, n in zip(observations, lengths, strict=True)]
+        parts = [
+            Observations.coerce(o).select(torch.arange(n + 1))
+            for o, n in zip(observations, lengths, strict=True)
+        ]
         joined = Observations.concat(parts)
         return list(self.embed_observations(joined).split([n + 1 for n in lengths]))
 
@@ -420,7 +438,7 @@ class Executor(Saveable):
         return torch.log_softmax(self._logits(hidden[0, -1]).float(), dim=-1), cache
 
     def _obs_embed(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor) -> Tensor:
-        return self.embed_observations(Observations(obs_feats[None], obs_mask[None], state_feats[None]))[0]
+        return self.embed_observations(Observations.stack([(obs_feats, obs_mask, state_feats)]))[0]
 
     @torch.no_grad()
     def step(

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from sl3.errors import DataError, UsageError
 
@@ -42,6 +43,12 @@ def register(sub: Any) -> None:
     seg.add_argument("--symbols", choices=("action", "coarse", "navint"), default=None, help="hmm: emission symbols")
     seg.add_argument("--boundaries", choices=("state", "kind"), default=None, help="hmm: boundary rule")
     seg.add_argument("--min-segment", type=int, default=None, help="hmm: merge segments shorter than this")
+    seg.add_argument("--self-transition", type=float, default=None,
+                     help="hmm: diagonal of the initial transition matrix")
+    seg.add_argument("--sticky", type=float, default=None,
+                     help="hmm: Dirichlet pseudo-counts added to the transition prior's diagonal")
+    seg.add_argument("--no-split-interactions", dest="split_interactions", action="store_false", default=None,
+                     help="hmm (kind rule): no boundaries at state changes inside interaction stretches")
     seg.add_argument("--paper", action="store_true", help="hmm: the paper's plain 3-state configuration")
     seg.add_argument("--json", action="store_true", help="print a one-object JSON summary")
     seg.set_defaults(func=_segment)
@@ -62,7 +69,7 @@ def register(sub: Any) -> None:
     score.set_defaults(func=_score)
 
 
-def _load_demos(data: str | None, split: str, limit: int | None):  # noqa: ANN202
+def _load_demos(data: str | None, split: str, limit: int | None):
     from sl3.alfred.data import load_split
     from sl3.alfred.demos import build_demonstrations
     from sl3.alfred.paths import resolve_data_dir
@@ -74,7 +81,7 @@ def _load_demos(data: str | None, split: str, limit: int | None):  # noqa: ANN20
     return result.trajectories, build_demonstrations(result.trajectories)
 
 
-def _hmm_config(args: argparse.Namespace):  # noqa: ANN202
+def _hmm_config(args: argparse.Namespace):
     import dataclasses
 
     from sl3.segment.hmm import PAPER, HMMConfig
@@ -82,7 +89,8 @@ def _hmm_config(args: argparse.Namespace):  # noqa: ANN202
     cfg = PAPER if args.paper else HMMConfig()
     changes: dict[str, Any] = {"seed": args.seed}
     for name, key in (("states", "n_states"), ("symbols", "symbols"), ("boundaries", "boundaries"),
-                      ("min_segment", "min_segment")):
+                      ("min_segment", "min_segment"), ("self_transition", "self_transition"),
+                      ("sticky", "sticky"), ("split_interactions", "split_interactions")):
         if getattr(args, name) is not None:
             changes[key] = getattr(args, name)
     return dataclasses.replace(cfg, **changes)
@@ -129,7 +137,7 @@ def _segment(args: argparse.Namespace) -> int:
     return 0
 
 
-def _dp_loader(run: str | None):  # noqa: ANN202
+def _dp_loader(run: str | None):
     """The trained executor's segmenter for --method dp, from sl3.train when it provides one."""
     if not run:
         raise UsageError("--method dp needs a trained run: pass --run RUN (a directory written by `sl3 train`)")
@@ -145,7 +153,7 @@ def _dp_loader(run: str | None):  # noqa: ANN202
     return load_segmenter(run)
 
 
-def _index_file(file: str) -> list:  # noqa: ANN202
+def _index_file(file: str) -> list:
     from sl3.segment.io import read_segmentations
 
     return read_segmentations(file)
@@ -169,8 +177,8 @@ def _show(args: argparse.Namespace) -> int:
         raise DataError(f"{args.file}: record {args.index} names demo {s.demo_id!r}, not in split {args.split}")
     if len(d.actions) != s.n_actions:
         raise DataError(f"{args.file}: record {args.index} has n_actions={s.n_actions}, the demo has {len(d.actions)}")
-    out = [f"{s.demo_id}  ({s.method}, {s.n_actions} actions, {s.num_segments} segments; "
-           f"gold {d.num_segments})", f"goal: {d.goal}"]
+    head = f"{s.demo_id}  ({s.method}, {s.n_actions} actions, {s.num_segments} segments; gold {d.num_segments})"
+    out = [head, f"goal: {d.goal}"]
     for j, (a, b) in enumerate(s.segments()):
         label = s.labels[j] if s.labels is not None else "(no label)"
         out.append(f"[{j + 1}] {label}")
@@ -184,10 +192,10 @@ def _render_scores(r: dict[str, Any]) -> str:
     return "\n".join([
         f"{r['file']} vs gold {r['split']}: {r['n_demos']} demos, {r['n_actions']} actions",
         f"  action accuracy        {r['accuracy']:.4f}",
-        f"  boundary P / R / F1    {r['boundary_precision']:.4f} / {r['boundary_recall']:.4f} / "
-        f"{r['boundary_f1']:.4f}   (tolerance 0)",
-        f"  boundary P / R / F1    {r['boundary_precision_tol1']:.4f} / {r['boundary_recall_tol1']:.4f} / "
-        f"{r['boundary_f1_tol1']:.4f}   (tolerance 1)",
+        (f"  boundary P / R / F1    {r['boundary_precision']:.4f} / {r['boundary_recall']:.4f} / "
+         f"{r['boundary_f1']:.4f}   (tolerance 0)"),
+        (f"  boundary P / R / F1    {r['boundary_precision_tol1']:.4f} / {r['boundary_recall_tol1']:.4f} / "
+         f"{r['boundary_f1_tol1']:.4f}   (tolerance 1)"),
         f"  segment count error    {r['segment_count_error']:.3f}  (mean |pred - gold| segments)",
     ])
 

@@ -28,14 +28,15 @@ NaN included).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Literal, Union
+from typing import Literal
 
 import torch
 from torch import Tensor
 
 ScoreFn = Callable[[int, int], Tensor]
-Scores = Union[Tensor, ScoreFn]
+Scores = Tensor | ScoreFn
 Semiring = Literal["max", "log"]
 
 NEG_INF = -math.inf

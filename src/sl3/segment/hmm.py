@@ -24,8 +24,9 @@ in seconds). Deterministic for a given seed.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Iterable, Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -155,9 +156,7 @@ class HMMSegmenter:
             kind = self.state_kind[states]
             cuts = []
             for i in range(1, n):
-                if kind[i] != kind[i - 1]:
-                    cuts.append(i)
-                elif c.split_interactions and kind[i] and states[i] != states[i - 1]:
+                if kind[i] != kind[i - 1] or c.split_interactions and kind[i] and states[i] != states[i - 1]:
                     cuts.append(i)
         else:
             raise ValueError(f"unknown boundary rule {c.boundaries!r}")

@@ -10,10 +10,12 @@ when known, has one string per segment (len(boundaries) + 1). A path ending in .
 from __future__ import annotations
 
 import gzip
+import itertools
 import json
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Iterable, Iterator
+from typing import IO
 
 from sl3.errors import DataError
 
@@ -38,7 +40,7 @@ class Segmentation:
     def segments(self) -> list[tuple[int, int]]:
         """(start, stop) action ranges of the segments, in order."""
         edges = [0, *self.boundaries, self.n_actions]
-        return list(zip(edges[:-1], edges[1:]))
+        return list(itertools.pairwise(edges))
 
     def to_json(self) -> dict:
         return {
@@ -70,7 +72,7 @@ def _problem(obj: object) -> str | None:
         return "boundaries must be a list of integers"
     if any(not 0 < i < n for i in b):
         return f"boundaries must lie in 0 < i < n_actions={n}, got {b}"
-    if any(x >= y for x, y in zip(b, b[1:])):
+    if any(x >= y for x, y in itertools.pairwise(b)):
         return f"boundaries must be strictly increasing, got {b}"
     labels = obj["labels"]
     if labels is not None:

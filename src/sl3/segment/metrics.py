@@ -14,8 +14,8 @@ new segment starts (the segmentations file's `boundaries`). Metrics, aggregated 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 
 def segment_ids(boundaries: Sequence[int], n_actions: int) -> list[int]:
