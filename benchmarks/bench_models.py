@@ -76,7 +76,6 @@ def bench(kind: str, modes: list[str], batch: int, steps: int, score_reps: int) 
     goals = [GOALS[i % 2] for i in range(batch)]
     plans = [DESCS[: 3 + i % 5] for i in range(batch)]
     out["controller_train_plans_per_s"] = _train_rate(ctrl, lambda: ctrl.loss(goals, plans), batch, steps)
-    del ctrl
     for mode in modes:
         cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBJECT_FEATURES, state_dim=STATE_FEATURES)
         ex = Executor(cfg, texts=texts, specs=SPECS)
@@ -85,7 +84,7 @@ def bench(kind: str, modes: list[str], batch: int, steps: int, score_reps: int) 
         obs = [_obs(len(s) + 1, g) for s in segs]
         descs = [DESCS[i % len(DESCS)] for i in range(batch)]
         out[f"executor_{mode}_train_segments_per_s"] = _train_rate(
-            ex, lambda ex=ex: ex.loss(descs, segs, obs), batch, steps
+            ex, lambda ex=ex, d=descs, s=segs, o=obs: ex.loss(d, s, o), batch, steps
         )
         n, m, big_l = 50, 7, 40
         acts, demo_obs = _actions(n, g), _obs(n + 1, g)
@@ -109,8 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--steps", type=int, default=5)
     ap.add_argument("--score-reps", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     results = {
         "torch_threads": torch.get_num_threads(),

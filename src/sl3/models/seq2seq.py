@@ -77,9 +77,12 @@ class Seq2SeqModel(Saveable):
         """log p(y_t | y_<t, x) for every target token -> (B, T) and its mask (B, T)."""
         if len(sources) != len(targets):
             raise ValueError(f"{len(sources)} sources but {len(targets)} targets")
+        return self.token_log_probs_ids(sources, [self.target_ids(t) for t in targets])
+
+    def token_log_probs_ids(self, sources: Sequence[str], targets: Sequence[Sequence[int]]) -> tuple[Tensor, Tensor]:
+        """Teacher-forced log-probabilities of target id sequences -> (B, T), mask (B, T)."""
         memory = self.encode_sources(sources)
-        tgt_rows = [self.target_ids(t) for t in targets]
-        tgt, mask = pad_batch(tgt_rows, self.tokenizer.pad_id, self.device)
+        tgt, mask = pad_batch(targets, self.tokenizer.pad_id, self.device)
         bos = torch.full((len(targets), 1), self.tokenizer.bos_id, dtype=torch.long, device=self.device)
         inp = torch.cat([bos, tgt[:, :-1]], dim=1)
         hidden, _ = self.backbone.decode(memory, input_ids=inp)
@@ -114,21 +117,43 @@ class Seq2SeqModel(Saveable):
         """Greedy (beam_size 1) or beam-search argmax decoding -> [(text, log p(text | source))]."""
         if not sources:
             return []
-        max_len = max_len or self.config.max_target_len
-        memory = self.encode_sources(sources)
-        if beam_size <= 1:
-            rows = self._greedy(memory, max_len)
-        else:
-            rows = self._beam(memory, max_len, beam_size)
+        rows = self.generate_ids(self.encode_sources(sources), beam_size, max_len or self.config.max_target_len)
         return [(self.tokenizer.decode(ids), score) for ids, score in rows]
 
     def generate(self, sources: Sequence[str], beam_size: int = 1, max_len: int | None = None) -> list[str]:
         return [t for t, _ in self.generate_with_scores(sources, beam_size, max_len)]
 
-    def _greedy(self, memory: Memory, max_len: int) -> list[tuple[list[int], float]]:
+    @torch.no_grad()
+    def generate_ids(
+        self,
+        memory: Memory,
+        beam_size: int,
+        max_len: int,
+        prefixes: Sequence[Sequence[int]] | None = None,
+        stop_ids: Sequence[int] | None = None,
+    ) -> list[tuple[list[int], float]]:
+        """Continue each row's forced decoder prefix until a stop token (EOS by default) or max_len new
+        tokens -> [(new ids, stop token included; their summed log-probability)]."""
         b = memory.hidden.shape[0]
-        eos = self.tokenizer.eos_id
-        cur = torch.full((b, 1), self.tokenizer.bos_id, dtype=torch.long, device=self.device)
+        prefixes = [list(p) for p in prefixes] if prefixes is not None else [[] for _ in range(b)]
+        stops = set(stop_ids) if stop_ids is not None else {self.tokenizer.eos_id}
+        if beam_size > 1:
+            return self._beam(memory, max_len, beam_size, prefixes, stops)
+        out: list[tuple[list[int], float]] = [([], 0.0)] * b
+        # rows with prefixes of one length advance together, so one KV cache serves each group
+        for n in sorted({len(p) for p in prefixes}):
+            rows = [i for i, p in enumerate(prefixes) if len(p) == n]
+            idx = torch.tensor(rows, dtype=torch.long, device=self.device)
+            group = self._greedy(memory.index_select(idx), max_len, [prefixes[i] for i in rows], stops)
+            for i, r in zip(rows, group, strict=True):
+                out[i] = r
+        return out
+
+    def _greedy(
+        self, memory: Memory, max_len: int, prefixes: list[list[int]], stops: set[int]
+    ) -> list[tuple[list[int], float]]:
+        b = memory.hidden.shape[0]
+        cur = torch.tensor([[self.tokenizer.bos_id] + p for p in prefixes], dtype=torch.long, device=self.device)
         out: list[list[int]] = [[] for _ in range(b)]
         scores = [0.0] * b
         done = [False] * b
@@ -142,18 +167,20 @@ class Seq2SeqModel(Saveable):
                     tok = int(nxt[i])
                     scores[i] += float(logp[i, tok])
                     out[i].append(tok)
-                    done[i] = tok == eos
+                    done[i] = tok in stops
             if all(done):
                 break
             cur = nxt[:, None]
         return [(ids, s) for ids, s in zip(out, scores, strict=True)]
 
-    def _beam(self, memory: Memory, max_len: int, beam: int) -> list[tuple[list[int], float]]:
-        # Every live hypothesis has the same length at each step, so the decoder runs on one unpadded
-        # batch without a cache (targets are short; re-running the prefix is cheaper than reordering
-        # in-place Hugging Face caches).
+    def _beam(
+        self, memory: Memory, max_len: int, beam: int, prefixes: list[list[int]], stops: set[int]
+    ) -> list[tuple[list[int], float]]:
+        # No cache: hypotheses are re-run each step, right-padded, reading each one's last position (the
+        # decoder is causal, so padding after it changes nothing). Targets are short, and this avoids
+        # reordering Hugging Face caches in place.
         b = memory.hidden.shape[0]
-        eos, bos = self.tokenizer.eos_id, self.tokenizer.bos_id
+        bos = self.tokenizer.bos_id
         live: list[list[tuple[list[int], float]]] = [[([], 0.0)] for _ in range(b)]
         finished: list[list[tuple[list[int], float]]] = [[] for _ in range(b)]
         for step in range(max_len):
@@ -161,28 +188,28 @@ class Seq2SeqModel(Saveable):
             if not rows:
                 break
             src = torch.tensor([i for i, _ in rows], dtype=torch.long, device=self.device)
-            inp = torch.tensor([[bos] + h[0] for _, h in rows], dtype=torch.long, device=self.device)
+            seqs = [[bos] + prefixes[i] + h[0] for i, h in rows]
+            inp, _ = pad_batch(seqs, self.tokenizer.pad_id, self.device)
             hidden, _ = self.backbone.decode(memory.index_select(src), input_ids=inp)
-            logp, choose = self._next_log_probs(hidden[:, -1])
-            top_lp, top_id = choose.topk(beam, dim=-1)
-            cand: list[list[tuple[float, list[int], float]]] = [[] for _ in range(b)]
+            last = torch.tensor([len(q) - 1 for q in seqs], device=self.device)
+            logp, choose = self._next_log_probs(hidden[torch.arange(len(rows), device=self.device), last])
+            top_lp, top_id = choose.topk(min(beam, choose.shape[-1]), dim=-1)
+            cand: list[list[tuple[float, list[int]]]] = [[] for _ in range(b)]
             for r, (i, (ids, score)) in enumerate(rows):
                 for lp_c, tok in zip(top_lp[r].tolist(), top_id[r].tolist(), strict=True):
-                    if lp_c == float("-inf"):
-                        continue
-                    s = score + float(logp[r, tok])
-                    cand[i].append((s, ids + [tok], s))
-            last = step == max_len - 1
+                    if lp_c != float("-inf"):
+                        cand[i].append((score + float(logp[r, tok]), ids + [tok]))
+            final = step == max_len - 1
             for i in range(b):
                 new_live = []
-                for s, ids, _ in sorted(cand[i], key=lambda c: -c[0])[:beam]:
-                    if ids[-1] == eos or last:
+                for s, ids in sorted(cand[i], key=lambda c: -c[0])[:beam]:
+                    if ids[-1] in stops or final:
                         finished[i].append((ids, s))
                     else:
                         new_live.append((ids, s))
                 best_done = max((s for _, s in finished[i]), default=float("-inf"))
                 best_live = max((s for _, s in new_live), default=float("-inf"))
-                # log-probabilities only decrease as hypotheses grow, so a finished one that beats every
-                # live one cannot be overtaken.
+                # log-probabilities only decrease as hypotheses grow: once a finished hypothesis beats
+                # every live one, none can overtake it.
                 live[i] = [] if best_done >= best_live else new_live
         return [max(f, key=lambda h: h[1]) if f else ([], float("-inf")) for f in finished]

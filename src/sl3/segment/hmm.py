@@ -43,6 +43,7 @@ class HMMConfig:
     """Options of the HMM segmenter (module docstring). The defaults are the chosen configuration."""
 
     n_states: int = 3
+    interaction_states: int | None = None
     symbols: SymbolSet = "action"
     self_transition: float | None = 0.9
     sticky: float = 0.0
@@ -100,7 +101,8 @@ class HMMSegmenter:
         n_symbols = len(set(symbol_table(c.symbols).values()))
         k = c.n_states
         prior = np.ones((k, k)) + c.sticky * np.eye(k)
-        init_params = "se" if c.self_transition is not None else "ste"
+        pure = c.interaction_states is not None
+        init_params = ("s" if pure else "se") + ("" if c.self_transition is not None else "t")
         model = CategoricalHMM(
             n_components=k,
             n_features=n_symbols,
@@ -115,6 +117,8 @@ class HMMSegmenter:
         if c.self_transition is not None:
             off = (1.0 - c.self_transition) / (k - 1) if k > 1 else 0.0
             model.transmat_ = np.full((k, k), off) + np.eye(k) * (c.self_transition - off)
+        if pure:
+            model.emissionprob_ = self._pure_emissions(n_symbols)
         X = np.concatenate(seqs)[:, None]
         lengths = [len(s) for s in seqs]
         # hmmlearn logs a warning per non-monotone EM step (MAP priors make that expected); keep stderr clean.
@@ -123,6 +127,30 @@ class HMMSegmenter:
         self.model = model
         self.state_kind = self._state_kinds(model.emissionprob_)
         return self
+
+    def _pure_emissions(self, n_symbols: int) -> np.ndarray:
+        """Random (seeded) emission rows with support on one kind of action only.
+
+        The last `interaction_states` states may emit only interaction symbols, the others only navigation
+        symbols. Baum-Welch re-estimates emissions multiplicatively, so the zeros stay zero: every state
+        keeps its kind, and a change of kind along a path is exactly a change between navigating and
+        interacting.
+        """
+        c = self.config
+        k, k_int = c.n_states, int(c.interaction_states or 0)
+        if not 1 <= k_int < k:
+            raise ValueError(f"interaction_states must be in 1..n_states-1, got {k_int} of {k}")
+        table = symbol_table(c.symbols)
+        inter = sorted({table[a] for a in INTERACTION_ACTIONS})
+        nav = sorted({table[a] for a in NAVIGATION_ACTIONS})
+        if set(inter) & set(nav):
+            raise ValueError(f"symbols={c.symbols!r} mixes navigation and interaction; kind-pure states need apart")
+        rng = np.random.default_rng(c.seed)
+        emission = np.zeros((k, n_symbols))
+        for s in range(k):
+            support = inter if s >= k - k_int else nav
+            emission[s, support] = rng.uniform(0.5, 1.5, size=len(support))
+        return emission / emission.sum(axis=1, keepdims=True)
 
     def _state_kinds(self, emission: np.ndarray) -> np.ndarray:
         table = symbol_table(self.config.symbols)

@@ -1,0 +1,50 @@
+"""Each metric on hand-made cases with known answers, including a perfect and a useless policy."""
+
+from __future__ import annotations
+
+from sl3.alfred.language import ActionSpec
+from sl3.evaluate.metrics import Rate, plan_accuracy, subtask_match, summarise_by_type
+from sl3.evaluate.ood import well_formed
+from sl3.evaluate.skills import Skill, parse_skill
+
+
+def test_plan_accuracy_perfect_and_useless() -> None:
+    gold = [["Find the apple", "Pick up the apple.", "Go to the fridge", "Put the apple in the fridge."],
+            ["Go to the desk lamp", "Turn on the lamp."]]
+    perfect = plan_accuracy(gold, gold)
+    assert perfect["step"] == {"rate": 1.0, "n": 6} and perfect["plan"] == {"rate": 1.0, "n": 2}
+    useless = plan_accuracy([[], ["dance"]], gold)
+    assert useless["step"]["rate"] == 0.0 and useless["plan"]["rate"] == 0.0 and useless["skill_step"]["rate"] == 0.0
+    # one wrong step in the first plan, the second plan exact; casing and the full stop do not matter
+    half = plan_accuracy([["find the apple.", "Pick up the apple", "Go to the sink basin", "Put the apple in the fridge"],
+                          gold[1]], gold)
+    assert half["step"]["rate"] == round(5 / 6, 4) and half["step"]["n"] == 6 and half["plan"] == {"rate": 0.5, "n": 2}
+    # a paraphrase is not an exact match but is the same skill
+    para = plan_accuracy([["Find the apple", "Grab the apple.", "Go to the fridge", "Place the apple in the fridge"]],
+                         [gold[0]])
+    assert para["step"]["rate"] == 0.5 and para["skill_step"]["rate"] == 1.0 and para["skill_plan"]["rate"] == 1.0
+
+
+def test_subtask_match_and_summary() -> None:
+    a = [ActionSpec("MoveAhead"), ActionSpec("PickupObject", "Apple")]
+    assert subtask_match(a, list(a)) and not subtask_match(a[:1], a) and not subtask_match([], a)
+    s = summarise_by_type([("PickupObject", True), ("PickupObject", False), ("GotoLocation", False), ("HeatObject", True)])
+    assert s["mean"] == {"rate": 0.5, "n": 4}
+    assert s["by_type"]["Pick"] == {"rate": 0.5, "n": 2} and s["by_type"]["GoTo"] == {"rate": 0.0, "n": 1}
+    assert list(s["by_type"]) == ["Heat", "Pick", "GoTo"]  # paper column order
+
+
+def test_rate_empty() -> None:
+    assert Rate().to_json() == {"rate": None, "n": 0}
+
+
+def test_skills() -> None:
+    assert parse_skill("Go to the dining table") == Skill("GotoLocation", "DiningTable")
+    assert parse_skill("Put the heated apple in the fridge.") == Skill("PutObject", "Apple")
+    assert parse_skill("Heat the mug in the microwave.") == Skill("HeatObject", "Mug")
+    assert parse_skill("Turn the lamp on.") == Skill("ToggleObject", "DeskLamp")
+    assert parse_skill("fly to the moon") is None
+    ok, _ = well_formed(["Find the apple", "Pick up the apple"])
+    bad, shown = well_formed(["Find the apple", "squash it"])
+    assert ok and not bad and shown[1] is None
+    assert not well_formed([])[0]
