@@ -176,7 +176,6 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
     # Table 3
     rows = []
     for name, res in first.items():
-        off = res.get("offline")
         rows.append([name, pct(_mean_rate([r.get("offline", {}).get("mean") for r in results[name]])),
                      _fmt_paper(paper.TABLE_3.get(name))])
     lines += [f"## Table 3 — offline subtask accuracy (%), {split}", "",

@@ -1,77 +1,126 @@
 """Controller pi_C(tau_i | tau_<i, g): goal -> subtask descriptions one at a time (paper eq. 1, section 4).
 
-Each step is a text-to-text problem: the source holds the goal and the descriptions emitted so far, the
-target is the next description; the end-of-plan marker is the empty description (the decoder emits EOS
-at once). A plan of m descriptions gives m + 1 training examples.
+The encoder reads the goal; the decoder writes the plan one description after another, each closed by a
+separator token, and the end-of-plan marker is EOS where the next description would begin:
+    tau_1 <sep> tau_2 <sep> ... tau_m <sep> <eos>
+so pi_C(tau_i | tau_<i, g) is the probability of tau_i's tokens and its separator given the goal and the
+decoder prefix tau_<i, and a whole plan costs one decoder pass in training. ``next_descriptions`` forces
+the descriptions so far as the decoder prefix and decodes one more (greedy or beam); END_OF_PLAN ('')
+is returned when the controller ends the plan.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 from torch import Tensor
 
+from sl3.errors import UsageError
 from sl3.models.config import ControllerConfig
 from sl3.models.seq2seq import Seq2SeqModel
+from sl3.models.tokenizer import TextTokenizer
 
 END_OF_PLAN = ""
-
-
-def controller_source(goal: str, previous: Sequence[str]) -> str:
-    done = " | ".join(previous) if previous else "nothing"
-    return f"goal: {goal} done: {done}"
-
-
-def controller_examples(goal: str, plan: Sequence[str]) -> list[tuple[str, str]]:
-    """(source, target) for every step of a plan, the last target being END_OF_PLAN."""
-    steps = list(plan) + [END_OF_PLAN]
-    return [(controller_source(goal, plan[:i]), t) for i, t in enumerate(steps)]
+SEPARATORS = ("|", ";", "/")
 
 
 class Controller(Seq2SeqModel):
     config_class = ControllerConfig
     config: ControllerConfig
 
+    def __init__(
+        self,
+        config: ControllerConfig,
+        tokenizer: TextTokenizer | None = None,
+        texts: Iterable[str] | None = None,
+        _saved_dir: Path | None = None,
+    ):
+        super().__init__(config, tokenizer=tokenizer, texts=texts, _saved_dir=_saved_dir)
+        for sep in SEPARATORS:
+            ids = self.tokenizer.encode(sep)
+            if len(ids) == 1 and ids[0] != self.tokenizer.unk_id:
+                self.sep_text, self.sep_id = sep, ids[0]
+                break
+        else:
+            raise UsageError(f"controller: the tokenizer has none of {SEPARATORS} as a single token")
+
     @classmethod
     def template_texts(cls) -> list[str]:
-        return [controller_source("", ["", ""])]
+        return [" ".join(SEPARATORS)]
 
-    def _flatten(
-        self, goals: Sequence[str], plans: Sequence[Sequence[str]]
-    ) -> tuple[list[str], list[str], list[int]]:
-        if len(goals) != len(plans):
-            raise ValueError(f"{len(goals)} goals but {len(plans)} plans")
-        src, tgt, owner = [], [], []
-        for b, (g, p) in enumerate(zip(goals, plans, strict=True)):
-            for s, t in controller_examples(g, p):
-                src.append(s)
-                tgt.append(t)
-                owner.append(b)
-        return src, tgt, owner
+    def description_ids(self, description: str) -> list[int]:
+        """One plan step: the description's tokens (separator characters replaced, truncated), then <sep>."""
+        ids = self.tokenizer.encode(description.replace(self.sep_text, ","))
+        return ids[: self.config.max_target_len - 1] + [self.sep_id]
+
+    def plan_ids(self, plan: Sequence[str]) -> list[int]:
+        return [t for d in plan for t in self.description_ids(d)] + [self.tokenizer.eos_id]
 
     def loss(self, goals: Sequence[str], plans: Sequence[Sequence[str]]) -> Tensor:
-        """Mean token NLL over all steps (end-of-plan included) of the given plans."""
-        src, tgt, _ = self._flatten(goals, plans)
-        return self.text_loss(src, tgt)
+        """Mean token NLL of the plans (separators and end-of-plan included), scalar."""
+        lp, mask = self.token_log_probs_ids(goals, self._targets(goals, plans))
+        return -lp.sum() / mask.sum().clamp(min=1)
 
     def log_likelihood(self, goals: Sequence[str], plans: Sequence[Sequence[str]]) -> Tensor:
         """log pi_C(plan, end | goal) = sum_i log pi_C(tau_i | tau_<i, g) + log pi_C(end | tau, g) -> (B,)."""
-        src, tgt, owner = self._flatten(goals, plans)
-        per_step = self.text_log_likelihood(src, tgt)
-        out = per_step.new_zeros(len(goals))
-        return out.index_add(0, per_step.new_tensor(owner).long(), per_step)
+        lp, _ = self.token_log_probs_ids(goals, self._targets(goals, plans))
+        return lp.sum(-1)
+
+    def _targets(self, goals: Sequence[str], plans: Sequence[Sequence[str]]) -> list[list[int]]:
+        if len(goals) != len(plans):
+            raise ValueError(f"{len(goals)} goals but {len(plans)} plans")
+        return [self.plan_ids(p) for p in plans]
+
+    def _text(self, ids: Sequence[int]) -> str:
+        ids = list(ids)
+        while ids and ids[-1] in (self.sep_id, self.tokenizer.eos_id):
+            ids.pop()
+        return self.tokenizer.decode(ids)
 
     def next_descriptions(
         self, goals: Sequence[str], previous: Sequence[Sequence[str]], beam_size: int = 1
     ) -> list[str]:
         """The next description for each (goal, descriptions so far); END_OF_PLAN ('') ends the plan."""
-        return self.generate(
-            [controller_source(g, p) for g, p in zip(goals, previous, strict=True)], beam_size
+        if not goals:
+            return []
+        prefixes = [[t for d in p for t in self.description_ids(d)] for p in previous]
+        rows = self.generate_ids(
+            self.encode_sources(goals),
+            beam_size,
+            self.config.max_target_len,
+            prefixes=prefixes,
+            stop_ids=(self.sep_id, self.tokenizer.eos_id),
         )
+        return [self._text(ids) for ids, _ in rows]
 
     def plans(self, goals: Sequence[str], beam_size: int = 1, max_len: int | None = None) -> list[list[str]]:
-        """Step-by-step argmax plans (each step greedy or beam), batched over goals."""
+        """Argmax plans, at most max_len (config.max_plan_len) descriptions each.
+
+        Greedy: one cached decoder pass per goal batch (identical to greedy step by step). Beam search
+        runs per step: each description is the beam argmax given the ones before."""
         max_len = max_len or self.config.max_plan_len
+        if not goals:
+            return []
+        if beam_size <= 1:
+            rows = self.generate_ids(self.encode_sources(goals), 1, max_len * self.config.max_target_len)
+            out = []
+            for ids, _ in rows:
+                plan, cur = [], []
+                for t in ids:
+                    if t == self.sep_id and not cur:
+                        break  # an empty description is the end of the plan, as in next_descriptions
+                    if t == self.sep_id:
+                        plan.append(self.tokenizer.decode(cur))
+                        cur = []
+                    elif t == self.tokenizer.eos_id:
+                        break
+                    else:
+                        cur.append(t)
+                if cur:
+                    plan.append(self.tokenizer.decode(cur))
+                out.append(plan[:max_len])
+            return out
         plans: list[list[str]] = [[] for _ in goals]
         live = list(range(len(goals)))
         for _ in range(max_len):

@@ -29,8 +29,10 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, stop_after: str
     cfg.validate()
     world = world or init_world(cfg.device)
     run_dir = Path(run_dir)
-    if cfg.num_threads:
-        torch.set_num_threads(cfg.num_threads)
+    # Two processes on two cores each wanting two threads thrash (measured 8x slower): one thread a rank.
+    threads = cfg.num_threads or (1 if world.active else None)
+    if threads:
+        torch.set_num_threads(threads)
     cpath = run_dir / "config.json"
     if resume:
         if not cpath.exists():
@@ -47,7 +49,7 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, stop_after: str
     state = RunState.load(run_dir)
     log = MetricsLog(run_dir / "metrics.jsonl", enabled=world.is_main)
     t0 = time.time()
-    data = prepare_data(cfg, run_dir, obs_cache)
+    data = prepare_data(cfg, run_dir, obs_cache, world)
     which = models_for(cfg)
     if state.done and all((run_dir / "models" / n).exists() for n in which):
         models = load_models(run_dir, which)

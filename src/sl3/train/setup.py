@@ -51,18 +51,23 @@ class RunData:
         return self.train_demos + self.dev_demos
 
 
-def prepare_data(cfg: TrainConfig, run_dir: Path, obs_cache: Path | None = None) -> RunData:
-    """Load train, take the configured subset, make (or reload) the split manifest, replay observations."""
+def prepare_data(cfg: TrainConfig, run_dir: Path, obs_cache: Path | None = None, world: Any = None) -> RunData:
+    """Load train, take the configured subset, make (or reload) the split manifest, replay observations.
+
+    Under torchrun, rank 0 writes the manifest and the observation cache; the other ranks wait and read them.
+    """
+    from sl3.train.distributed import World, barrier
+
+    world = world or World()
     data_dir = resolve_data_dir(cfg.data)
     result = load_split(data_dir, "train", verbose=False)
     demos = subset_demos(build_demonstrations(result.trajectories), cfg.max_demos, cfg.seed)
     mpath = run_dir / "manifest.json"
-    if mpath.exists():
-        manifest = Manifest.load(mpath)
-        check_manifest(manifest, demos)
-    else:
-        manifest = make_manifest(demos, cfg.fraction, cfg.seed, cfg.dev_fraction)
-        manifest.save(mpath)
+    if world.is_main and not mpath.exists():
+        make_manifest(demos, cfg.fraction, cfg.seed, cfg.dev_fraction).save(mpath)
+    barrier(world)
+    manifest = Manifest.load(mpath)
+    check_manifest(manifest, demos)
     by_id = {d.demo_id: d for d in demos}
     train = [by_id[i] for i in manifest.annotated + manifest.unannotated]
     train.sort(key=lambda d: d.demo_id)
@@ -74,9 +79,14 @@ def prepare_data(cfg: TrainConfig, run_dir: Path, obs_cache: Path | None = None)
     dev_ann = set(dev_order[: max(1, round(cfg.fraction * len(dev_order)))]) if dev_order else set()
     annotated = frozenset(manifest.annotated) | frozenset(dev_ann)
     trajs = {d.trajectory.task_id: d.trajectory for d in demos}
-    store = build_store(list(trajs.values()), data_dir, obs_cache or run_dir / "observations.npz")
-    print(f"run data: {len(train)} train demos ({len(manifest.annotated)} annotated), {len(dev)} dev demos "
-          f"({len(dev_ann)} annotated) from {len(trajs)} trajectories", file=sys.stderr)
+    cache = obs_cache or run_dir / "observations.npz"
+    if world.is_main:
+        build_store(list(trajs.values()), data_dir, cache)
+    barrier(world)
+    store = build_store(list(trajs.values()), data_dir, cache)
+    if world.is_main:
+        print(f"run data: {len(train)} train demos ({len(manifest.annotated)} annotated), {len(dev)} dev demos "
+              f"({len(dev_ann)} annotated) from {len(trajs)} trajectories", file=sys.stderr)
     return RunData(cfg, data_dir, manifest, train, dev, annotated, store)
 
 

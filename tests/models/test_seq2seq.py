@@ -1,0 +1,49 @@
+"""Shared text-to-text machinery: generation scores, beam vs greedy, controller plan decoding paths."""
+
+from __future__ import annotations
+
+import torch
+
+from sl3.models.config import BackboneConfig, ControllerConfig, ProposalConfig
+from sl3.models.controller import END_OF_PLAN, Controller
+from sl3.models.proposal import Proposal
+
+from .conftest import SPECS
+
+BB = BackboneConfig(d_model=32, n_heads=2, d_ff=64)
+TEXTS = ["put a clean mug on the table", "Go to the sink", "wash the mug", "Find the mug"]
+
+
+def test_generation_scores_match_teacher_forcing_and_beam_not_worse():
+    torch.manual_seed(0)
+    q = Proposal(ProposalConfig(backbone=BB, max_target_len=8), texts=TEXTS, specs=SPECS).eval()
+    srcs = [q.source(TEXTS[0], SPECS[:3], SPECS[3:5]), q.source(TEXTS[1], SPECS[5:6], None)]
+    greedy = q.generate_with_scores(srcs)
+    beam = q.generate_with_scores(srcs, beam_size=4)
+    with torch.no_grad():
+        mem = q.encode_sources(srcs)
+        ids = q.generate_ids(mem, 1, 8)
+        lp, _ = q.token_log_probs_ids(srcs, [i for i, _ in ids])
+    for (text, score), (gid, gscore), row in zip(greedy, ids, lp, strict=True):
+        assert abs(score - gscore) < 1e-6 and abs(float(row.sum()) - gscore) < 1e-4
+    for (_, g), (_, b) in zip(greedy, beam, strict=True):
+        assert b >= g - 1e-5
+
+
+def test_controller_greedy_plan_equals_step_by_step():
+    torch.manual_seed(1)
+    c = Controller(ControllerConfig(backbone=BB, max_target_len=6, max_plan_len=3), texts=TEXTS).eval()
+    goals = TEXTS[:2]
+    full = c.plans(goals)
+    steps: list[list[str]] = [[] for _ in goals]
+    live = [True, True]
+    for _ in range(3):
+        nxt = c.next_descriptions(goals, steps)
+        for i, d in enumerate(nxt):
+            if live[i] and d != END_OF_PLAN:
+                steps[i].append(d)
+            else:
+                live[i] = False
+    assert full == steps
+    ll = c.log_likelihood(goals, [["Go to the sink", "wash the mug"], []])
+    assert ll.shape == (2,) and bool((ll < 0).all())
