@@ -17,11 +17,7 @@ DESCS = ["Go to the fridge", "pick up the apple and put it away"]
 
 
 def _executor(mode: str, kind: str, t5_dir) -> Executor:
-    bb = (
-        BackboneConfig(kind=f"hf:{t5_dir}")
-        if kind == "t5"
-        else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
-    )
+    bb = BackboneConfig(kind=f"hf:{t5_dir}") if kind == "t5" else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
     torch.manual_seed(0)
     cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM)
     return Executor(cfg, texts=DESCS, specs=SPECS).eval()
@@ -113,11 +109,7 @@ def test_decode_segment_stops_and_parses(t5_dir):
 ALL_SPECS = (
     SPECS
     + [ActionSpec("PickupObject", c) for c in OBJECT_CLASSES]
-    + [
-        ActionSpec("PutObject", c, r)
-        for c in OBJECT_CLASSES[:20]
-        for r in ("Fridge", "CounterTop", "SinkBasin")
-    ]
+    + [ActionSpec("PutObject", c, r) for c in OBJECT_CLASSES[:20] for r in ("Fridge", "CounterTop", "SinkBasin")]
 )
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from sl3.models.config import BackboneConfig, ControllerConfig, ExecutorConfig, ProposalConfig
-from sl3.models.controller import Controller
+from sl3.models.controller import END_OF_PLAN, Controller
 from sl3.models.executor import Executor
 from sl3.models.proposal import Proposal
 
@@ -49,7 +49,10 @@ def test_controller_overfits_20_plans():
     ]
     c = Controller(ControllerConfig(backbone=BB), texts=goals + [d for p in plans for d in p])
     _fit(c, lambda: c.loss(goals, plans), 150)
-    assert c.plans(goals) == [[c.tokenizer.decode(c.tokenizer.encode(d)) for d in p] for p in plans]
+    want = [[c.tokenizer.decode(c.tokenizer.encode(d)) for d in p] for p in plans]
+    assert c.plans(goals) == want
+    assert c.plans(goals[:4], beam_size=3) == want[:4]  # step-by-step path, each step a beam search
+    assert c.next_descriptions(goals[:2], [want[0][:2], want[1]]) == [want[0][2], END_OF_PLAN]
 
 
 def test_proposal_overfits_20_segments():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from sl3.models.config import BackboneConfig, ControllerConfig, ProposalConfig
-from sl3.models.controller import END_OF_PLAN, Controller
+from sl3.models.controller import Controller
 from sl3.models.proposal import Proposal
 
 from .conftest import SPECS
@@ -24,26 +24,19 @@ def test_generation_scores_match_teacher_forcing_and_beam_not_worse():
         mem = q.encode_sources(srcs)
         ids = q.generate_ids(mem, 1, 8)
         lp, _ = q.token_log_probs_ids(srcs, [i for i, _ in ids])
-    for (text, score), (gid, gscore), row in zip(greedy, ids, lp, strict=True):
+    for (_, score), (_, gscore), row in zip(greedy, ids, lp, strict=True):
         assert abs(score - gscore) < 1e-6 and abs(float(row.sum()) - gscore) < 1e-4
     for (_, g), (_, b) in zip(greedy, beam, strict=True):
         assert b >= g - 1e-5
 
 
-def test_controller_greedy_plan_equals_step_by_step():
+def test_controller_log_likelihood_sums_steps():
     torch.manual_seed(1)
     c = Controller(ControllerConfig(backbone=BB, max_target_len=6, max_plan_len=3), texts=TEXTS).eval()
-    goals = TEXTS[:2]
-    full = c.plans(goals)
-    steps: list[list[str]] = [[] for _ in goals]
-    live = [True, True]
-    for _ in range(3):
-        nxt = c.next_descriptions(goals, steps)
-        for i, d in enumerate(nxt):
-            if live[i] and d != END_OF_PLAN:
-                steps[i].append(d)
-            else:
-                live[i] = False
-    assert full == steps
-    ll = c.log_likelihood(goals, [["Go to the sink", "wash the mug"], []])
-    assert ll.shape == (2,) and bool((ll < 0).all())
+    plan = ["Go to the sink", "wash the mug"]
+    with torch.no_grad():
+        ll = c.log_likelihood([TEXTS[0]], [plan])
+        lp, mask = c.token_log_probs_ids([TEXTS[0]], [c.plan_ids(plan)])
+    n = [len(c.description_ids(d)) for d in plan]
+    assert int(mask.sum()) == sum(n) + 1  # each step closed by <sep>, then <eos> ends the plan
+    torch.testing.assert_close(ll[0], lp[0].sum())

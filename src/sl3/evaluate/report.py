@@ -175,7 +175,7 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
               md_table(["model", "ours SR (episodes)", "paper SR"], rows), ""]
     # Table 3
     rows = []
-    for name, res in first.items():
+    for name in first:
         rows.append([name, pct(_mean_rate([r.get("offline", {}).get("mean") for r in results[name]])),
                      _fmt_paper(paper.TABLE_3.get(name))])
     lines += [f"## Table 3 — offline subtask accuracy (%), {split}", "",

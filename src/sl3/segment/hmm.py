@@ -8,14 +8,22 @@ leg (dozens of segments per demo where the truth has about 7). The choices below
 
 - symbols: what the HMM emits per action. "action": the 12 action names (the paper); "coarse": the five
   navigation actions merged into one NAV symbol plus the 7 interaction names; "navint": NAV vs INTERACT.
+- interaction_states: when set, the states are "kind-pure": the last `interaction_states` states may
+  emit only interaction actions and the others only navigation actions (zeros in the initial emission
+  matrix stay zero under Baum-Welch). This uses the environment's own split of its action space, never
+  gold boundaries; without it the interaction state also learns to emit the LookUp/LookDown that precede
+  an interaction, and boundaries land one action early.
 - self_transition / sticky: the initial transition matrix puts `self_transition` on its diagonal, and
   `sticky` pseudo-counts are added to the diagonal of the Dirichlet transition prior (MAP Baum-Welch),
   so that EM prefers states that last.
-- boundaries: "state" puts a boundary at every change of hidden state (the paper); "kind" first names
-  each state NAV or INTERACT by where most of its emission mass lies (the environment's own split of its
-  action space, not gold data) and puts a boundary only where the kind changes, plus every change of
-  state inside interaction stretches when `split_interactions` is set.
+- boundaries: "state" puts a boundary at every change of hidden state (the paper); "kind" names each
+  state NAV or INTERACT by where most of its emission mass lies and puts a boundary only where the kind
+  changes (state changes inside a navigation leg are not boundaries), plus every change of state inside
+  interaction stretches when `split_interactions` is set (e.g. "put the knife" | "pick up the apple").
 - min_segment: segments shorter than this many actions are merged into the previous segment.
+
+The default (5 states, 3 of them interaction states, kind rule with interaction splits) was chosen
+among the configurations of docs/segmentation.md by accuracy on ALFRED train (never valid_seen).
 
 hmmlearn's CategoricalHMM does the Baum-Welch fit and the Viterbi decode (C loops; a whole split fits
 in seconds). Deterministic for a given seed.
@@ -42,14 +50,15 @@ _ACTIONS: tuple[str, ...] = tuple(NAVIGATION_ACTIONS) + tuple(INTERACTION_ACTION
 class HMMConfig:
     """Options of the HMM segmenter (module docstring). The defaults are the chosen configuration."""
 
-    n_states: int = 3
-    interaction_states: int | None = None
+    n_states: int = 5
+    interaction_states: int | None = 3
     symbols: SymbolSet = "action"
     self_transition: float | None = 0.9
     sticky: float = 0.0
     boundaries: BoundaryRule = "kind"
     split_interactions: bool = True
     min_segment: int = 1
+    n_init: int = 3  # Baum-Welch restarts (seeds seed..seed+n_init-1); the highest log-likelihood fit is kept
     n_iter: int = 30
     tol: float = 1.0  # stop when the total log-likelihood (over ~300k actions on train) gains < 1 nat
     seed: int = 0
@@ -58,7 +67,9 @@ class HMMConfig:
         return asdict(self)
 
 
-PAPER = HMMConfig(self_transition=None, boundaries="state", split_interactions=False)
+PAPER = HMMConfig(
+    n_states=3, interaction_states=None, self_transition=None, boundaries="state", split_interactions=False
+)
 
 
 def symbol_table(symbols: SymbolSet) -> dict[str, int]:
@@ -90,26 +101,45 @@ class HMMSegmenter:
     config: HMMConfig = field(default_factory=HMMConfig)
     model: object | None = None
     state_kind: np.ndarray | None = None  # (n_states,) bool: True where a state is an INTERACT state
+    log_likelihood: float | None = None  # of the fitted sequences under the kept model
 
     def fit(self, sequences: Iterable[Sequence[str]]) -> HMMSegmenter:
-        from hmmlearn.hmm import CategoricalHMM
-
         c = self.config
         seqs = [encode(s, c.symbols) for s in sequences if len(s)]
         if not seqs:
             raise ValueError("no action sequences to fit the HMM on")
         n_symbols = len(set(symbol_table(c.symbols).values()))
+        X = np.concatenate(seqs)[:, None]
+        lengths = [len(s) for s in seqs]
+        # hmmlearn logs a warning per non-monotone EM step (MAP priors make that expected); keep stderr clean.
+        logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+        best, best_ll = None, -np.inf
+        for restart in range(max(1, c.n_init)):
+            model = self._new_model(n_symbols, c.seed + restart)
+            model.fit(X, lengths)
+            ll = model.score(X, lengths)
+            if ll > best_ll:  # restarts are ranked by likelihood only: no gold data
+                best, best_ll = model, ll
+        model = best
+        self.log_likelihood = float(best_ll)
+        self.model = model
+        self.state_kind = self._state_kinds(model.emissionprob_)
+        return self
+
+    def _new_model(self, n_symbols: int, seed: int):  # noqa: ANN202 - hmmlearn CategoricalHMM
+        from hmmlearn.hmm import CategoricalHMM
+
+        c = self.config
         k = c.n_states
-        prior = np.ones((k, k)) + c.sticky * np.eye(k)
         pure = c.interaction_states is not None
         init_params = ("s" if pure else "se") + ("" if c.self_transition is not None else "t")
         model = CategoricalHMM(
             n_components=k,
             n_features=n_symbols,
-            transmat_prior=prior,
+            transmat_prior=np.ones((k, k)) + c.sticky * np.eye(k),
             n_iter=c.n_iter,
             tol=c.tol,
-            random_state=c.seed,
+            random_state=seed,
             init_params=init_params,
             params="ste",
             implementation="scaling",  # ~8x faster than "log" on ALFRED train, same fixed point
@@ -118,17 +148,10 @@ class HMMSegmenter:
             off = (1.0 - c.self_transition) / (k - 1) if k > 1 else 0.0
             model.transmat_ = np.full((k, k), off) + np.eye(k) * (c.self_transition - off)
         if pure:
-            model.emissionprob_ = self._pure_emissions(n_symbols)
-        X = np.concatenate(seqs)[:, None]
-        lengths = [len(s) for s in seqs]
-        # hmmlearn logs a warning per non-monotone EM step (MAP priors make that expected); keep stderr clean.
-        logging.getLogger("hmmlearn").setLevel(logging.ERROR)
-        model.fit(X, lengths)
-        self.model = model
-        self.state_kind = self._state_kinds(model.emissionprob_)
-        return self
+            model.emissionprob_ = self._pure_emissions(n_symbols, seed)
+        return model
 
-    def _pure_emissions(self, n_symbols: int) -> np.ndarray:
+    def _pure_emissions(self, n_symbols: int, seed: int) -> np.ndarray:
         """Random (seeded) emission rows with support on one kind of action only.
 
         The last `interaction_states` states may emit only interaction symbols, the others only navigation
@@ -145,7 +168,7 @@ class HMMSegmenter:
         nav = sorted({table[a] for a in NAVIGATION_ACTIONS})
         if set(inter) & set(nav):
             raise ValueError(f"symbols={c.symbols!r} mixes navigation and interaction; kind-pure states need apart")
-        rng = np.random.default_rng(c.seed)
+        rng = np.random.default_rng(seed)
         emission = np.zeros((k, n_symbols))
         for s in range(k):
             support = inter if s >= k - k_int else nav

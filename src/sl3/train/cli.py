@@ -28,8 +28,10 @@ def register(sub: Any) -> None:
     p.add_argument("--iterations", type=int, default=None, help="T of Algorithm 1")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--max-demos", type=int, default=None, help="subset of train demonstrations")
-    p.add_argument("--epochs", type=int, default=None, help="max epochs per model per update phase")
+    p.add_argument("--epochs", type=int, default=None, help="max epochs of every model in every update phase")
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N")
+    p.add_argument("--hmm", default=None, choices=["default", "paper"],
+                   help="first segmentation: sl3's tuned HMM (default) or the paper's plain 3-state HMM")
     p.add_argument("--obs-cache", default=None, metavar="PATH", help="observation cache (.npz) to read/write")
     p.add_argument("--stop-after", default=None, metavar="PHASE", help=argparse.SUPPRESS)
     p.set_defaults(func=_train)
@@ -43,7 +45,7 @@ def config_from_args(args: argparse.Namespace):  # noqa: ANN201
         fraction = 1.0
     over = dict(variant=args.variant, backbone=args.backbone, iterations=args.iterations, seed=args.seed,
                 max_demos=args.max_demos, fraction=fraction, data=args.data, device=args.device,
-                max_epochs=args.epochs)
+                max_epochs=args.epochs, q_epochs=args.epochs, controller_epochs=args.epochs, hmm_config=args.hmm)
     if args.no_pretrain:
         over["pretrained"] = False
     if args.no_latent:

@@ -46,6 +46,8 @@ class TrainConfig:
     layers: int = 2
     action_mode: str = "compact"  # compact | text
     max_segment_len: int = 40  # L of the DP
+    # at t > 1 also align unannotated demos to pi_C's plan for their goal, keep the likelier (sl3.train.sl3)
+    relabel_with_plans: bool = True
     hmm_config: str = "default"
     dropout: float = 0.1
     device: str = "cpu"
@@ -97,8 +99,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(preset="paper", backbone="minilm", max_demos=None, iterations=3, lr=1e-4, max_epochs=10,
                   q_epochs=8, controller_epochs=8, action_mode="text", batch_size=16),
     # a micro-run for tests and smoke checks: about 60 demonstrations
-    "micro": dict(preset="micro", backbone="tiny", max_demos=60, iterations=2, max_epochs=4, q_epochs=4,
-                  controller_epochs=4, d_model=64, batch_size=16, fraction=0.3, patience=4),
+    "micro": dict(preset="micro", backbone="tiny", max_demos=60, iterations=2, max_epochs=3, q_epochs=3,
+                  controller_epochs=3, d_model=32, layers=1, batch_size=16, fraction=0.3, patience=3, lr=3e-3),
 }
 
 

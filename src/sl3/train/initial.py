@@ -11,7 +11,10 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from sl3.segment.hmm import HMMConfig, HMMSegmenter
+import dataclasses
+
+from sl3.errors import UsageError
+from sl3.segment.hmm import PAPER, HMMConfig, HMMSegmenter
 from sl3.segment.io import Segmentation
 from sl3.train.checkpoint import MetricsLog
 from sl3.train.distributed import World
@@ -34,9 +37,19 @@ def adjust_to_count(boundaries: Sequence[int], n: int, k: int) -> list[int]:
     return cuts[1:-1]
 
 
+def hmm_config(name: str, seed: int) -> HMMConfig:
+    """'default': sl3's tuned HMM (docs/segmentation.md); 'paper': the paper's plain 3-state HMM over the
+    12 action symbols with a boundary at every change of state (Appendix B)."""
+    if name == "default":
+        return HMMConfig(seed=seed)
+    if name == "paper":
+        return dataclasses.replace(PAPER, seed=seed)
+    raise UsageError(f"hmm_config {name!r}: expected 'default' or 'paper'")
+
+
 def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str) -> dict[str, Segmentation]:
     cfg = data.config
-    hcfg = HMMConfig(seed=cfg.seed)
+    hcfg = hmm_config(cfg.hmm_config, cfg.seed)
     demos = data.all_demos
     # One fit per run, on its train demos' action sequences (each trajectory once).
     seen: dict[str, list[str]] = {}

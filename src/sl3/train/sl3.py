@@ -134,41 +134,83 @@ class SL3Trainer:
         d = self.data
         return [x for x in d.all_demos if x.demo_id in d.annotated_ids or not self.cfg.no_latent]
 
+    def align(self, demo: Demonstration, labels: Sequence[str]) -> tuple[float, tuple[int, ...] | None]:
+        """Algorithm 2 for one demo: (max log pi_E score, boundaries) of its actions against `labels`."""
+        ex = self.models.executor
+        n, m = len(demo.actions), len(labels)
+        if n < m:
+            return float("-inf"), None
+        # A demo that cannot be cut into m segments of at most L actions gets the exact DP without the
+        # length bound (O(n^2 m) for that demo only) rather than being left out.
+        big_l = self.cfg.max_segment_len
+        length = big_l if n <= m * big_l else n - m + 1
+        scores = ex.score_segments(list(labels), list(_specs(demo)), self.data.store.demo(demo.trajectory.task_id),
+                                   max_len=length)
+        ali = max_alignment(scores[None], [n], [m], max_len=length)
+        if not bool(ali.feasible[0]):
+            return float("-inf"), None
+        return float(ali.score[0]), tuple(ali.boundaries(0))
+
+    def plan_candidates(self, demos: Sequence[Demonstration]) -> dict[str, list[str]]:
+        """pi_C's greedy plan for each demo's goal."""
+        ctl = self.models.controller
+        out: dict[str, list[str]] = {}
+        if ctl is None or not demos:
+            return out
+        ctl.eval()
+        bs = 64
+        with torch.no_grad():
+            for i in range(0, len(demos), bs):
+                chunk = demos[i : i + bs]
+                plans = ctl.plans([x.goal for x in chunk])
+                for x, p in zip(chunk, plans):
+                    out[x.demo_id] = p
+        return out
+
     def dp_segment(self, phase: str) -> dict[str, Segmentation]:
-        """Algorithm 2: the max-probability monotonic alignment of each demo's actions to its
-        descriptions (given, or imputed by the last labelling) under pi_E's segment scores."""
+        """Segment every demo by Algorithm 2 under pi_E's segment scores.
+
+        Annotated demos are aligned to their given descriptions. An unannotated demo is aligned to its
+        current labels and, when `relabel_with_plans` is set, also to pi_C's plan for its goal; the
+        (labels, alignment) pair with the higher joint log-likelihood log pi_C(tau | g) + log pi_E(a | tau)
+        (paper eq. 1) is kept. That is still coordinate ascent on eq. 2 (a better tau and alpha are never
+        rejected), and it lets the number of segments of an unannotated demo move away from the HMM's.
+        """
         ex = self.models.executor
         assert ex is not None
         ex.eval()
         targets = self.dp_targets()
         mine = shard(targets, self.world)
-        big_l = self.cfg.max_segment_len
+        unann = [x for x in mine if x.demo_id not in self.data.annotated_ids]
+        cands = self.plan_candidates(unann) if self.cfg.relabel_with_plans else {}
         out: list[Segmentation] = []
-        infeasible = 0
+        switched = 0
+        ctl = self.models.controller
         for demo in tqdm(mine, desc=f"{phase} DP", file=sys.stderr, disable=not self.world.is_main, unit="demo"):
             old = self.segs[demo.demo_id]
-            labels = demo.descriptions if demo.demo_id in self.data.annotated_ids else old.labels
-            assert labels is not None
-            n, m = len(demo.actions), len(labels)
-            obs = self.data.store.demo(demo.trajectory.task_id)
-            specs = [s for s in _specs(demo)]
-            # A demo that cannot be cut into m segments of at most L actions gets the exact DP without the
-            # length bound (O(n^2 m) for that demo only) rather than being left out.
-            length = big_l if n <= m * big_l else n - m + 1
-            infeasible += length != big_l
-            scores = ex.score_segments(list(labels), specs, obs, max_len=length)
-            ali = max_alignment(scores[None], [n], [m], max_len=length)
-            if not bool(ali.feasible[0]):  # only when n < m: keep the previous segmentation
-                out.append(relabel(old, labels, "dp"))
+            annotated = demo.demo_id in self.data.annotated_ids
+            labels = tuple(demo.descriptions if annotated else old.labels or ())
+            score, bounds = self.align(demo, labels)
+            if not annotated and demo.demo_id in cands:
+                plan = tuple(cands[demo.demo_id])
+                if plan and plan != labels:
+                    p_score, p_bounds = self.align(demo, plan)
+                    with torch.no_grad():
+                        lc = ctl.log_likelihood([demo.goal, demo.goal], [list(labels), list(plan)])
+                    if p_bounds is not None and float(lc[1]) + p_score > float(lc[0]) + score:
+                        labels, score, bounds = plan, p_score, p_bounds
+                        switched += 1
+            if bounds is None:  # no alignment (n < m): keep the previous segmentation
+                out.append(relabel(old, labels or None, "dp"))
                 continue
-            out.append(Segmentation(demo.demo_id, n, tuple(ali.boundaries(0)), tuple(labels), "dp"))
+            out.append(Segmentation(demo.demo_id, len(demo.actions), bounds, labels, "dp"))
         merged = unshard(out, len(targets), self.world)
         new = dict(self.segs)
         new.update({s.demo_id: s for s in merged})
         from sl3.train.distributed import all_reduce_sum
 
         self.log.log(phase=phase, event="dp", demos=len(targets),
-                     unbounded_length=int(all_reduce_sum(infeasible, self.world)))
+                     relabelled_with_plan=int(all_reduce_sum(switched, self.world)))
         return new
 
     def label(self, phase: str) -> None:

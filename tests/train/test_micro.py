@@ -1,0 +1,107 @@
+"""End-to-end micro-runs of Algorithm 1 on real ALFRED: the latent inference improves the segmentation,
+a killed run resumes to the same models, every variant flag runs, and torchrun with 2 processes works."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from sl3.train.checkpoint import RunState, read_metrics
+from sl3.train.config import preset_config
+from sl3.train.run import resume, train
+from sl3.train.sl3 import StopAfterPhase
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def obs_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One observation cache for every micro-run of this module (replayed once)."""
+    return tmp_path_factory.mktemp("obs") / "observations.npz"
+
+
+def seg_accuracy(run_dir: Path) -> dict[str, float]:
+    return {r["phase"]: r["unannotated"]["accuracy"] for r in read_metrics(run_dir)
+            if r.get("event") == "segmentation" and "unannotated" in r}
+
+
+def params(run_dir: Path, name: str) -> dict[str, torch.Tensor]:
+    from safetensors.torch import load_file
+
+    files = list((run_dir / "models" / name).glob("*.safetensors"))
+    if files:
+        return load_file(str(files[0]))
+    return torch.load(next((run_dir / "models" / name).glob("*.pt")), map_location="cpu")
+
+
+def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache: Path, data_dir: Path) -> None:
+    # The paper's plain HMM (Appendix B) as the weak first segmentation that Algorithm 1 must improve on.
+    cfg = preset_config("micro", hmm_config="paper")
+    t0 = time.time()
+    run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
+    wall = time.time() - t0
+    assert wall < 120, f"micro-run took {wall:.0f} s"
+    acc = seg_accuracy(run)
+    assert set(acc) == {"it1.segment", "it2.segment"}
+    assert acc["it2.segment"] > acc["it1.segment"], acc
+    for p in ["config.json", "manifest.json", "metrics.jsonl", "state.json", "segmentations/it1.jsonl",
+              "segmentations/it2.jsonl", "models/controller/config.json", "models/executor/config.json",
+              "models/proposal/config.json"]:
+        assert (run / p).exists(), p
+    assert RunState.load(run).done[-1] == "it2.update"
+    epochs = [r for r in read_metrics(run) if "epoch" in r]
+    assert {r["model"] for r in epochs} == {"q", "pi_C", "pi_E"}
+
+
+def test_resume_reaches_the_same_models(tmp_path: Path, obs_cache: Path) -> None:
+    cfg = preset_config("micro", max_epochs=1, q_epochs=1, controller_epochs=1)
+    whole = train(cfg, tmp_path / "whole", obs_cache=obs_cache)
+    with pytest.raises(StopAfterPhase):
+        train(cfg, tmp_path / "killed", obs_cache=obs_cache, stop_after="it1.update")
+    assert RunState.load(tmp_path / "killed").done[-1] == "it1.update"
+    resume(tmp_path / "killed", obs_cache=obs_cache)
+    for name in ("controller", "executor", "proposal"):
+        a, b = params(whole, name), params(tmp_path / "killed", name)
+        assert a.keys() == b.keys()
+        for k in a:
+            assert torch.equal(a[k], b[k]), f"{name}.{k} differs after resume"
+    sa = (whole / "segmentations" / "it2.jsonl").read_text()
+    assert sa == (tmp_path / "killed" / "segmentations" / "it2.jsonl").read_text()
+
+
+@pytest.mark.parametrize("flags", [
+    dict(variant="seq2seq", fraction=1.0),
+    dict(variant="seq2seq2seq", fraction=1.0),
+    dict(no_latent=True),
+    dict(gold_alignments=True),
+    dict(pretrained=False),
+])
+def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
+    cfg = preset_config("micro", max_epochs=1, q_epochs=1, controller_epochs=1, iterations=2, **flags)
+    run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
+    saved = json.loads((run / "config.json").read_text())
+    for k, v in flags.items():
+        assert saved[k] == v
+    assert (run / "models" / "executor" / "config.json").exists()
+    if flags.get("gold_alignments"):
+        acc = seg_accuracy(run)
+        assert acc and all(v == 1.0 for v in acc.values())
+
+
+def test_torchrun_two_processes(tmp_path: Path, obs_cache: Path, data_dir: Path) -> None:
+    # rank 0 replays the observations into the cache (if no earlier test did) while rank 1 waits
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29533",
+           "-m", "sl3.cli", "train", "--preset", "micro", "--epochs", "1", "--iterations", "1",
+           "--out", str(tmp_path / "ddp"), "--obs-cache", str(obs_cache), "--data", str(data_dir)]
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert RunState.load(tmp_path / "ddp").done[-1] == "it1.update"
+    assert (tmp_path / "ddp" / "models" / "executor" / "config.json").exists()
