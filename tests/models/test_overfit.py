@@ -38,6 +38,7 @@ def test_executor_overfits_20_segments():
     _fit(ex, lambda: ex.loss(descs, acts, obs), 120)
     decoded = [ex.decode_segment(d, o, max_steps=12) for d, o in zip(descs, obs, strict=True)]
     assert decoded == acts
+    assert ex.decode_segments(descs, obs, max_steps=12) == acts
 
 
 def test_controller_overfits_20_plans():

@@ -76,12 +76,12 @@ def test_marginals_match_finite_differences_of_log_partition() -> None:
     n, m = torch.tensor([6, 5]), torch.tensor([3, 2])
     marg = dp.marginals(S, n, m)
     eps = 1e-6
-    for b, k, l, j in [(0, 0, 1, 0), (0, 2, 1, 1), (0, 3, 2, 2), (1, 0, 2, 0), (1, 3, 1, 1)]:
+    for b, k, ln, j in [(0, 0, 1, 0), (0, 2, 1, 1), (0, 3, 2, 2), (1, 0, 2, 0), (1, 3, 1, 1)]:
         Sp, Sm = S.clone(), S.clone()
-        Sp[b, k, l, j] += eps
-        Sm[b, k, l, j] -= eps
+        Sp[b, k, ln, j] += eps
+        Sm[b, k, ln, j] -= eps
         fd = (dp.log_partition(Sp, n, m)[b] - dp.log_partition(Sm, n, m)[b]) / (2 * eps)
-        assert float(marg.segment[b, k, l, j]) == pytest.approx(float(fd), abs=1e-6)
+        assert float(marg.segment[b, k, ln, j]) == pytest.approx(float(fd), abs=1e-6)
 
 
 @pytest.mark.parametrize("seed", range(10))

@@ -17,7 +17,6 @@ from tqdm.auto import tqdm
 from sl3.alfred.demos import Demonstration
 from sl3.evaluate.agent import Agent
 from sl3.evaluate.metrics import plan_accuracy, subtask_match, summarise_by_type
-from sl3.segment.dp import max_alignment
 from sl3.segment.metrics import segmentation_metrics
 from sl3.train.examples import demo_specs
 
@@ -30,16 +29,11 @@ def offline_subtasks(agent: Agent, demos: Sequence[Demonstration], store: Any) -
         cuts = [0, *d.gold_boundaries, len(specs)]
         for k, sg in enumerate(d.trajectory.subgoals):
             a, b = cuts[k], cuts[k + 1]
-            gold = specs[a:b]
-            if agent.variant == "seq2seq2seq" or agent.variant == "seq2seq":
-                # flat executors never stop after one subtask: score their first (b - a) actions
-                desc = agent.first_description(d.goal, d.descriptions[:k])
-                pred = ex.decode_segment(desc, store.segment(d.trajectory.task_id, a, b - a), max_steps=b - a)
-                results.append((sg.action, subtask_match(pred, gold)))
-                continue
             desc = agent.first_description(d.goal, d.descriptions[:k])
-            pred = ex.decode_segment(desc, store.segment(d.trajectory.task_id, a, b - a))
-            results.append((sg.action, subtask_match(pred, gold)))
+            # flat executors (the baselines) never stop after one subtask: score their first b - a actions
+            limit = b - a if agent.variant in ("seq2seq", "seq2seq2seq") else None
+            pred = ex.decode_segment(desc, store.segment(d.trajectory.task_id, a, b - a), max_steps=limit)
+            results.append((sg.action, subtask_match(pred, specs[a:b])))
     return summarise_by_type(results)
 
 
@@ -53,19 +47,18 @@ def plan_metrics(agent: Agent, demos: Sequence[Demonstration], batch: int = 32) 
 
 
 def dp_segmentation(executor: Any, demos: Sequence[Demonstration], store: Any, max_len: int) -> dict[str, Any]:
+    from sl3.train.align import dp_align
+
     pred, gold, ns = [], [], []
     infeasible = 0
     for d in tqdm(demos, desc="segmentation DP", file=sys.stderr, unit="demo"):
-        n, m = len(d.actions), len(d.descriptions)
-        scores = executor.score_segments(list(d.descriptions), list(demo_specs(d)),
-                                         store.demo(d.trajectory.task_id), max_len=max_len)
-        ali = max_alignment(scores[None], [n], [m], max_len=max_len)
-        if not bool(ali.feasible[0]):
+        _, b = dp_align(executor, d, d.descriptions, store.demo(d.trajectory.task_id), max_len)
+        if b is None:
             infeasible += 1
             continue
-        pred.append(ali.boundaries(0))
+        pred.append(list(b))
         gold.append(list(d.gold_boundaries))
-        ns.append(n)
+        ns.append(len(d.actions))
     out = segmentation_metrics(pred, gold, ns)
     out["infeasible"] = infeasible
     return {k: round(v, 4) if isinstance(v, float) else v for k, v in out.items()}

@@ -189,10 +189,7 @@ class _DecoderLayer(nn.Module):
         if p == 0 or t == 1:
             x = x + self.drop(self.self_attn(h, k, v, None, causal=(p == 0 and t > 1)))
         else:
-            causal = (
-                torch.arange(p + t, device=x.device)[None, :]
-                <= (p + torch.arange(t, device=x.device))[:, None]
-            )
+            causal = torch.arange(p + t, device=x.device)[None, :] <= (p + torch.arange(t, device=x.device))[:, None]
             x = x + self.drop(self.self_attn(h, k, v, causal))
         x = x + self.drop(self.cross_attn(self.ln2(x), cross[0], cross[1], mem_mask))
         x = x + self.drop(self.ff(self.ln3(x)))
@@ -241,9 +238,7 @@ class TinyBackbone(Backbone):
     def encode(self, input_ids, attention_mask, extra_embeds=None, extra_mask=None) -> Memory:
         x, mask = self._inputs(self.tok, input_ids, attention_mask, extra_embeds, extra_mask)
         if x.shape[1] > self.max_positions:
-            raise UsageError(
-                f"tiny backbone: source length {x.shape[1]} > max_positions {self.max_positions}"
-            )
+            raise UsageError(f"tiny backbone: source length {x.shape[1]} > max_positions {self.max_positions}")
         x = self.drop(x + self.enc_pos(torch.arange(x.shape[1], device=x.device))[None])
         return Memory(self.encoder(x, src_key_padding_mask=~mask), mask)
 
@@ -307,9 +302,7 @@ class MiniLMBackbone(Backbone):
                 dec = BertLMHeadModel.from_pretrained(path, is_decoder=True, add_cross_attention=True)
             else:
                 enc = BertModel(BertConfig.from_pretrained(path), add_pooling_layer=False)
-                dec = BertLMHeadModel(
-                    BertConfig.from_pretrained(path, is_decoder=True, add_cross_attention=True)
-                )
+                dec = BertLMHeadModel(BertConfig.from_pretrained(path, is_decoder=True, add_cross_attention=True))
         return cls(enc, dec)
 
     @classmethod
@@ -362,9 +355,7 @@ class HFSeq2SeqBackbone(Backbone):
         self.vocab_size = int(model.get_output_embeddings().weight.shape[0])
         scale = getattr(cfg, "scale_decoder_outputs", None)
         if scale is None:  # transformers 4.x: T5 scales when the output layer is tied
-            scale = cfg.model_type in ("t5", "mt5", "umt5") and bool(
-                getattr(cfg, "tie_word_embeddings", True)
-            )
+            scale = cfg.model_type in ("t5", "mt5", "umt5") and bool(getattr(cfg, "tie_word_embeddings", True))
         self._scale = self.d_model**-0.5 if scale else 1.0
         self._ck = _cache_kwarg(model.get_decoder())
 
@@ -402,9 +393,7 @@ class HFSeq2SeqBackbone(Backbone):
 
     def encode(self, input_ids, attention_mask, extra_embeds=None, extra_mask=None) -> Memory:
         enc = self.model.get_encoder()
-        x, mask = self._inputs(
-            enc.get_input_embeddings(), input_ids, attention_mask, extra_embeds, extra_mask
-        )
+        x, mask = self._inputs(enc.get_input_embeddings(), input_ids, attention_mask, extra_embeds, extra_mask)
         out = enc(inputs_embeds=x, attention_mask=mask.long())
         return Memory(out.last_hidden_state, mask)
 
@@ -457,9 +446,7 @@ def build_backbone(cfg: BackboneConfig, tokenizer: TextTokenizer, saved_dir: Pat
     if cfg.kind == "tiny":
         return TinyBackbone(cfg, tokenizer.vocab_size, tokenizer.pad_id)
     if cfg.kind == "minilm":
-        return (
-            MiniLMBackbone.from_structure(saved_dir) if saved_dir else MiniLMBackbone.create(cfg.pretrained)
-        )
+        return MiniLMBackbone.from_structure(saved_dir) if saved_dir else MiniLMBackbone.create(cfg.pretrained)
     if saved_dir:
         return HFSeq2SeqBackbone.from_structure(saved_dir)
     return HFSeq2SeqBackbone.create(cfg.kind[3:], cfg.pretrained)

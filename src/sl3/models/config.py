@@ -40,9 +40,7 @@ class BackboneConfig:
         if self.kind not in ("tiny", "minilm") and not self.kind.startswith("hf:"):
             raise UsageError(f"backbone kind {self.kind!r}: expected 'tiny', 'minilm' or 'hf:PATH'")
         if self.kind == "tiny" and self.d_model % self.n_heads:
-            raise UsageError(
-                f"tiny backbone: d_model {self.d_model} is not a multiple of n_heads {self.n_heads}"
-            )
+            raise UsageError(f"tiny backbone: d_model {self.d_model} is not a multiple of n_heads {self.n_heads}")
 
 
 @dataclass

@@ -253,18 +253,10 @@ class Executor(Saveable):
         return self.backbone.encode(ids, mask)
 
     def _embed_inputs(self, ids: Tensor) -> Tensor:
-        return (
-            self.action_embed(ids)
-            if self.config.action_mode == "compact"
-            else self.backbone.embed_tokens(ids)
-        )
+        return self.action_embed(ids) if self.config.action_mode == "compact" else self.backbone.embed_tokens(ids)
 
     def _logits(self, hidden: Tensor) -> Tensor:
-        return (
-            self.action_head(hidden)
-            if self.config.action_mode == "compact"
-            else self.backbone.lm_logits(hidden)
-        )
+        return self.action_head(hidden) if self.config.action_mode == "compact" else self.backbone.lm_logits(hidden)
 
     def embed_observations(self, obs: Observations) -> Tensor:
         """(T, K, F), (T, K), (T, S) -> (T, d_model) (zeros when the config has no observation inputs)."""
@@ -314,10 +306,7 @@ class Executor(Saveable):
     def _segments_obs(self, observations: Sequence[Any], lengths: Sequence[int]) -> list[Tensor]:
         """Embeddings of the lengths[b] + 1 steps of each segment (the last observation reused if missing),
         computed in one batched call."""
-        parts = [
-            Observations.coerce(o).select(torch.arange(n + 1))
-            for o, n in zip(observations, lengths, strict=True)
-        ]
+        parts = [Observations.coerce(o).select(torch.arange(n + 1)) for o, n in zip(observations, lengths, strict=True)]
         joined = Observations.concat(parts)
         return list(self.embed_observations(joined).split([n + 1 for n in lengths]))
 
@@ -414,9 +403,7 @@ class Executor(Saveable):
             valid[r, :w] = True
         end_idx = end_idx.to(self.device)
         # segment of s+1 actions: action tokens at positions < st[s+1], STOP predicted at st[s+1]
-        act = torch.where(
-            end_idx > 0, cum.gather(1, (end_idx - 1).clamp(min=0)), torch.zeros_like(cum[:, :1])
-        )
+        act = torch.where(end_idx > 0, cum.gather(1, (end_idx - 1).clamp(min=0)), torch.zeros_like(cum[:, :1]))
         seg = (act + stop_lp.gather(1, end_idx)).cpu()
         seg = torch.where(valid, seg, torch.full_like(seg, float("-inf")))
         k_idx = torch.tensor(ks, dtype=torch.long)
@@ -521,4 +508,41 @@ class Executor(Saveable):
             out.append(res.action)
             if res.action is None:
                 break
+        return out
+
+    @torch.no_grad()
+    def decode_segments(
+        self, descriptions: Sequence[str], observations: Sequence[Any], max_steps: int | None = None
+    ) -> list[list[ActionSpec | None]]:
+        """decode_segment for many segments at once (batched in compact mode, where every rollout advances
+        one token per step; one at a time in text mode, where steps differ in length)."""
+        if len(descriptions) != len(observations):
+            raise ValueError(f"{len(descriptions)} descriptions but {len(observations)} observation sequences")
+        if self.config.action_mode != "compact" or not descriptions:
+            return [self.decode_segment(d, o, max_steps) for d, o in zip(descriptions, observations, strict=True)]
+        max_steps = max_steps or self.config.max_steps
+        obs = [Observations.coerce(o) for o in observations]
+        memory = self.encode_descriptions(descriptions)
+        b = len(descriptions)
+        prev = torch.full((b,), self.codec.bos_id, dtype=torch.long, device=self.device)
+        out: list[list[ActionSpec | None]] = [[] for _ in range(b)]
+        done = [False] * b
+        cache = None
+        banned = torch.zeros(len(self.codec.vocab), dtype=torch.bool, device=self.device)
+        banned[list(self.codec.never_predict)] = True
+        for t in range(max_steps):
+            step_obs = Observations.concat([o.select(torch.tensor([t])) for o in obs])
+            x = self.action_embed(prev)[:, None] + self.embed_observations(step_obs)[:, None]
+            hidden, cache = self.backbone.decode(memory, inputs_embeds=x, cache=cache, use_cache=True)
+            tok = self.action_head(hidden[:, -1]).float().masked_fill(banned, float("-inf")).argmax(-1)
+            for i in range(b):
+                if done[i]:
+                    continue
+                if int(tok[i]) == self.codec.stop_id:
+                    done[i] = True
+                else:
+                    out[i].append(self.codec.vocab.decode(int(tok[i])))
+            if all(done):
+                break
+            prev = tok
         return out

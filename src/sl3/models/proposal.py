@@ -39,9 +39,7 @@ class Proposal(Seq2SeqModel):
     def template_texts(cls) -> list[str]:
         return ["goal: actions: next: none", " ".join(repeat_words())]
 
-    def source(
-        self, goal: str, segment: Sequence[ActionSpec], next_segment: Sequence[ActionSpec] | None
-    ) -> str:
+    def source(self, goal: str, segment: Sequence[ActionSpec], next_segment: Sequence[ActionSpec] | None) -> str:
         c = self.config.compress_repeats
         nxt = actions_to_text(next_segment, c) if next_segment else "none"
         return f"goal: {goal} actions: {actions_to_text(segment, c)} next: {nxt}"

@@ -79,9 +79,7 @@ class Seq2SeqModel(Saveable):
             raise ValueError(f"{len(sources)} sources but {len(targets)} targets")
         return self.token_log_probs_ids(sources, [self.target_ids(t) for t in targets])
 
-    def token_log_probs_ids(
-        self, sources: Sequence[str], targets: Sequence[Sequence[int]]
-    ) -> tuple[Tensor, Tensor]:
+    def token_log_probs_ids(self, sources: Sequence[str], targets: Sequence[Sequence[int]]) -> tuple[Tensor, Tensor]:
         """Teacher-forced log-probabilities of target id sequences -> (B, T), mask (B, T)."""
         memory = self.encode_sources(sources)
         tgt, mask = pad_batch(targets, self.tokenizer.pad_id, self.device)
@@ -119,9 +117,7 @@ class Seq2SeqModel(Saveable):
         """Greedy (beam_size 1) or beam-search argmax decoding -> [(text, log p(text | source))]."""
         if not sources:
             return []
-        rows = self.generate_ids(
-            self.encode_sources(sources), beam_size, max_len or self.config.max_target_len
-        )
+        rows = self.generate_ids(self.encode_sources(sources), beam_size, max_len or self.config.max_target_len)
         return [(self.tokenizer.decode(ids), score) for ids, score in rows]
 
     def generate(self, sources: Sequence[str], beam_size: int = 1, max_len: int | None = None) -> list[str]:
@@ -157,9 +153,7 @@ class Seq2SeqModel(Saveable):
         self, memory: Memory, max_len: int, prefixes: list[list[int]], stops: set[int]
     ) -> list[tuple[list[int], float]]:
         b = memory.hidden.shape[0]
-        cur = torch.tensor(
-            [[self.tokenizer.bos_id] + p for p in prefixes], dtype=torch.long, device=self.device
-        )
+        cur = torch.tensor([[self.tokenizer.bos_id] + p for p in prefixes], dtype=torch.long, device=self.device)
         out: list[list[int]] = [[] for _ in range(b)]
         scores = [0.0] * b
         done = [False] * b

@@ -29,9 +29,9 @@ import torch
 from tqdm.auto import tqdm
 
 from sl3.alfred.demos import Demonstration
-from sl3.segment.dp import max_alignment
 from sl3.segment.io import Segmentation, read_segmentations, write_segmentations
 from sl3.segment.metrics import segmentation_metrics
+from sl3.train.align import dp_align
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.distributed import World, barrier, shard, unshard
 from sl3.train.examples import (
@@ -135,21 +135,8 @@ class SL3Trainer:
         return [x for x in d.all_demos if x.demo_id in d.annotated_ids or not self.cfg.no_latent]
 
     def align(self, demo: Demonstration, labels: Sequence[str]) -> tuple[float, tuple[int, ...] | None]:
-        """Algorithm 2 for one demo: (max log pi_E score, boundaries) of its actions against `labels`."""
-        ex = self.models.executor
-        n, m = len(demo.actions), len(labels)
-        if n < m:
-            return float("-inf"), None
-        # A demo that cannot be cut into m segments of at most L actions gets the exact DP without the
-        # length bound (O(n^2 m) for that demo only) rather than being left out.
-        big_l = self.cfg.max_segment_len
-        length = big_l if n <= m * big_l else n - m + 1
-        scores = ex.score_segments(list(labels), list(_specs(demo)), self.data.store.demo(demo.trajectory.task_id),
-                                   max_len=length)
-        ali = max_alignment(scores[None], [n], [m], max_len=length)
-        if not bool(ali.feasible[0]):
-            return float("-inf"), None
-        return float(ali.score[0]), tuple(ali.boundaries(0))
+        return dp_align(self.models.executor, demo, labels, self.data.store.demo(demo.trajectory.task_id),
+                        self.cfg.max_segment_len)
 
     def plan_candidates(self, demos: Sequence[Demonstration]) -> dict[str, list[str]]:
         """pi_C's greedy plan for each demo's goal."""
@@ -330,12 +317,6 @@ class SL3Trainer:
             self.log.log(phase=phase, event="done")
             if stop_after == phase:
                 raise StopAfterPhase(phase)
-
-
-def _specs(demo: Demonstration):  # noqa: ANN202
-    from sl3.train.examples import demo_specs
-
-    return demo_specs(demo)
 
 
 def controller_ll(model: Any, batch: Sequence[Any]) -> torch.Tensor:
