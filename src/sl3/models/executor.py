@@ -484,7 +484,8 @@ class Executor(Saveable):
         x[0, 0] = x[0, 0] + self._obs_embed(obs_feats, obs_mask, state_feats).to(x.dtype)
         hidden, cache = self.backbone.decode(state.memory, inputs_embeds=x, cache=state.cache, use_cache=True)
         logp = torch.log_softmax(self._logits(hidden[0]).float(), dim=-1)
-        lp = float(logp[torch.arange(len(toks)), torch.tensor(toks)].sum())
+        pos = torch.arange(len(toks), device=logp.device)
+        lp = float(logp[pos, torch.tensor(toks, device=logp.device)].sum())
         return lp, ExecutorState(state.memory, cache, toks[-1], state.steps + 1)
 
     @torch.no_grad()

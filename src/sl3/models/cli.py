@@ -1,0 +1,73 @@
+"""`sl3 models ...`: describe backbones and saved models.
+
+sl3 models info [--backbone tiny|minilm|hf:PATH] [--no-pretrained] [--json]
+sl3 models show DIR [--json]
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from sl3.errors import DataError
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("models", help="describe model backbones and saved models")
+    verbs = p.add_subparsers(dest="models_verb", metavar="SUBVERB", required=True)
+    info = verbs.add_parser("info", help="parameter counts of the controller, executor and proposal model")
+    info.add_argument("--backbone", default="tiny", help="tiny, minilm or hf:PATH (default tiny)")
+    info.add_argument("--no-pretrained", action="store_true", help="random initialisation (no-pretrain)")
+    info.add_argument("--json", action="store_true", help="print one JSON object")
+    info.set_defaults(func=_info)
+    show = verbs.add_parser("show", help="class, config and parameter count of a saved model directory")
+    show.add_argument("dir", metavar="DIR")
+    show.add_argument("--json", action="store_true", help="print one JSON object")
+    show.set_defaults(func=_show)
+
+
+def _render(result: dict[str, Any]) -> str:
+    def fmt(v: Any) -> str:
+        if isinstance(v, bool) or not isinstance(v, int | dict):
+            return str(v)
+        return json.dumps(v) if isinstance(v, dict) else f"{v:,}"
+
+    return "\n".join(f"{k:28s} {fmt(v)}" for k, v in result.items())
+
+
+def _info(args) -> int:
+    from sl3.alfred.language import ActionSpec
+    from sl3.cli import emit
+    from sl3.models import BackboneConfig, Controller, ControllerConfig, Executor, ExecutorConfig, count_parameters
+    from sl3.models.config import resolve_obs_dims
+
+    bb = BackboneConfig(kind=args.backbone, pretrained=not args.no_pretrained)
+    texts = ["put a washed apple in the fridge", "go to the sink"]
+    result: dict[str, Any] = {"backbone": args.backbone, "pretrained": bb.pretrained}
+    result["controller_params"] = count_parameters(Controller(ControllerConfig(backbone=bb), texts=texts))
+    for mode in ("compact", "text"):
+        cfg = resolve_obs_dims(ExecutorConfig(backbone=bb, action_mode=mode))
+        ex = Executor(cfg, texts=texts, specs=[ActionSpec("MoveAhead")])
+        result[f"executor_{mode}_params"] = count_parameters(ex)
+        result["observation_encoder_params"] = count_parameters(ex.obs_encoder)
+    emit(result, args.json, _render)
+    return 0
+
+
+def _show(args) -> int:
+    from sl3.cli import emit
+    from sl3.models import Controller, Executor, Proposal, count_parameters
+
+    d = Path(args.dir)
+    try:
+        meta = json.loads((d / "config.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError) as e:
+        raise DataError(f"{d / 'config.json'}: not a saved model ({e})") from None
+    classes = {c.__name__: c for c in (Controller, Executor, Proposal)}
+    if meta.get("model") not in classes:
+        raise DataError(f"{d / 'config.json'}: unknown model class {meta.get('model')!r}")
+    model = classes[meta["model"]].from_pretrained(d)
+    result = {"model": meta["model"], "params": count_parameters(model), "config": meta["config"]}
+    emit(result, args.json, _render)
+    return 0
