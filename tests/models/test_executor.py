@@ -51,6 +51,8 @@ def test_segment_scores_equal_one_step_at_a_time(mode, kind, t5_dir):
                 # the segment (k, k+l+1] ends here: STOP is scored on a replay (states are single use)
                 ref = total + _stop_after(ex, desc, acts[k : k + l_ + 1], obs, k)
                 assert abs(float(s[k, l_, j]) - ref) < 1e-4, (k, l_, j)
+                stop_lp, _ = ex.force(ex.fork(state), *_at(obs, k + l_ + 1), None)  # same, from a fork
+                assert abs(float(s[k, l_, j]) - (total + stop_lp)) < 1e-4, (k, l_, j)
     chunked = ex.score_segments(DESCS, acts, obs, max_len=big_l, max_tokens=8)
     torch.testing.assert_close(chunked, s, atol=1e-5, rtol=1e-5)
     ll = ex.log_likelihood([DESCS[1]], [acts[1:4]], [Observations.coerce(obs).select(torch.arange(1, 5))])

@@ -46,7 +46,7 @@ def test_usage_errors(tiny_data: Path, tmp_path: Path, capsys: pytest.CaptureFix
     assert main(["segment", "--method", "dp", "--split", "train", "--out", out, "--data", str(tiny_data)]) == 2
     assert "dp needs a trained run" in capsys.readouterr().err
     assert main(["segment", "--method", "dp", "--split", "train", "--out", out, "--run", str(tmp_path)]) == 2
-    assert "dp needs a trained run" in capsys.readouterr().err
+    assert "not a run directory" in capsys.readouterr().err
     assert main(["segment", "--split", "train"]) == 2
     assert "--method" in capsys.readouterr().err
     bad = tmp_path / "bad.jsonl"

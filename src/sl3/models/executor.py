@@ -23,6 +23,7 @@ reused for the final STOP (the same rule in training, scoring and decoding).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -41,7 +42,7 @@ from sl3.models.actions import (
     TextActionCodec,
     step_text,
 )
-from sl3.models.backbones import Memory, build_backbone, build_tokenizer
+from sl3.models.backbones import Memory, TinyCache, build_backbone, build_tokenizer
 from sl3.models.config import ExecutorConfig, resolve_obs_dims
 from sl3.models.io import Saveable
 from sl3.models.seq2seq import pad_batch
@@ -466,6 +467,12 @@ class Executor(Saveable):
         if greedy:
             return int(masked.argmax())
         return int(torch.multinomial(masked.exp(), 1, generator=generator))
+
+    def fork(self, state: ExecutorState) -> ExecutorState:
+        """An independent copy of a rollout state (e.g. to try STOP and an action from the same prefix);
+        Hugging Face caches are deep-copied, the tiny backbone's immutable caches are shared."""
+        cache = state.cache if isinstance(state.cache, TinyCache) or state.cache is None else copy.deepcopy(state.cache)
+        return ExecutorState(state.memory, cache, state.next_input, state.steps)
 
     @torch.no_grad()
     def force(
