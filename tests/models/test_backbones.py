@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import socket
+
 import pytest
 import torch
 from safetensors.torch import load_file
@@ -14,7 +16,18 @@ SENTENCE = "Put a chilled apple in the sink."
 
 @pytest.fixture(scope="module")
 def minilm():
-    return MiniLMBackbone.create(pretrained=True).eval()
+    """Built with every socket connection refused: loading must not touch the network."""
+
+    def refuse(*args, **kwargs):
+        raise OSError("network access attempted while loading minilm")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HF_HUB_OFFLINE", "1")
+        mp.setattr(socket.socket, "connect", refuse)
+        mp.setattr(socket, "create_connection", refuse)
+        bb = MiniLMBackbone.create(pretrained=True).eval()
+        build_tokenizer(BackboneConfig(kind="minilm"))
+    return bb
 
 
 def test_minilm_encoder_matches_sentence_transformer(minilm, monkeypatch):

@@ -55,7 +55,7 @@ def test_segment_scores_equal_one_step_at_a_time(mode, kind, t5_dir):
                 assert abs(float(s[k, l_, j]) - (total + stop_lp)) < 1e-4, (k, l_, j)
     chunked = ex.score_segments(DESCS, acts, obs, max_len=big_l, max_tokens=8)
     torch.testing.assert_close(chunked, s, atol=1e-5, rtol=1e-5)
-    ll = ex.log_likelihood([DESCS[1]], [acts[1:4]], [Observations.coerce(obs).select(torch.arange(1, 5))])
+    ll = ex.log_likelihood([DESCS[1]], [acts[1:4]], [Observations.coerce(obs).segment(1, 3)])
     assert abs(float(ll[0].detach()) - float(s[1, 2, 1])) < 1e-4
 
 
@@ -100,6 +100,27 @@ def _banned(ex, v):
     m = torch.zeros(v, dtype=torch.bool)
     m[list(ex.codec.never_predict)] = True
     return m
+
+
+@pytest.mark.parametrize("mode", ["compact", "text"])
+def test_candidate_log_probs_match_step_distribution(mode, t5_dir):
+    ex = _executor(mode, "tiny", t5_dir)
+    obs = synthetic_obs(2, 5)
+    state = ex.start(DESCS[1])
+    cands = [None, SPECS[0], SPECS[7]]
+    lp = ex.candidate_log_probs(state, *_at(obs, 0), cands)
+    out, _ = ex.step(state, *_at(obs, 0))
+    assert abs(float(lp[0]) - float(out.log_probs[ex.codec.stop_id])) < 1e-5
+    if mode == "compact":
+        ids = [ex.codec.step_tokens(c)[0] for c in cands[1:]]
+        torch.testing.assert_close(lp[1:], out.log_probs[ids], atol=1e-5, rtol=1e-5)
+    assert bool((lp < 0).all())
+
+
+def test_tiny_text_executor_can_write_any_action(t5_dir):
+    ex = _executor("text", "tiny", t5_dir)  # built with 14 specs only
+    for s in ALL_SPECS:
+        assert ex.codec.parse(ex.codec.step_tokens(s)) == s
 
 
 def test_decode_segment_stops_and_parses(t5_dir):

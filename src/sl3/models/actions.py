@@ -46,6 +46,19 @@ def actions_to_text(specs: Sequence[ActionSpec], compress_repeats: bool = True) 
     return " ".join(out)
 
 
+def grammar_texts() -> list[str]:
+    """Step texts that together use every word of the action language (all actions, all object classes),
+    so a word vocabulary built with them can write any action."""
+    from sl3.alfred.language import OBJECT_CLASSES
+
+    out = [step_text(ActionSpec(a)) for a in ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")]
+    for verb in ("PickupObject", "OpenObject", "CloseObject", "ToggleObjectOn", "ToggleObjectOff", "SliceObject"):
+        out.append(step_text(ActionSpec(verb, "Apple")))
+    out += [step_text(ActionSpec("PutObject", "Apple", r)) for r in ("Fridge", "CounterTop")]
+    out += [step_text(ActionSpec("PickupObject", c)) for c in OBJECT_CLASSES]
+    return out
+
+
 def repeat_words(max_count: int = 100) -> list[str]:
     """The 'x2' .. 'x{max_count}' words actions_to_text may write (for word vocabularies)."""
     return [f"x{i}" for i in range(2, max_count + 1)]

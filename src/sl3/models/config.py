@@ -60,6 +60,7 @@ class ControllerConfig(Seq2SeqConfig):
     """pi_C(tau_i | tau_<i, g): the source holds the goal and the descriptions emitted so far."""
 
     max_plan_len: int = 30
+    max_plan_tokens: int = 400  # decoder positions of a whole plan (tau_1 <sep> ... <eos>)
 
 
 @dataclass

@@ -103,7 +103,9 @@ class Controller(Seq2SeqModel):
         if not goals:
             return []
         if beam_size <= 1:
-            rows = self.generate_ids(self.encode_sources(goals), 1, max_len * self.config.max_target_len)
+            # a plan is one decoder sequence: bound it by the plan budget and the backbone's positions
+            budget = min(max_len * self.config.max_target_len, self.config.max_plan_tokens)
+            rows = self.generate_ids(self.encode_sources(goals), 1, budget)
             out = []
             for ids, _ in rows:
                 plan, cur = [], []

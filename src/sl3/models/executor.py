@@ -40,6 +40,7 @@ from sl3.models.actions import (
     ActionVocab,
     CompactActionCodec,
     TextActionCodec,
+    grammar_texts,
     step_text,
 )
 from sl3.models.backbones import Memory, TinyCache, build_backbone, build_tokenizer
@@ -107,6 +108,11 @@ class Observations:
             torch.cat([pad(p.obs_mask.bool(), False) for p in parts]),
             torch.cat([p.state_feats for p in parts]),
         )
+
+    def segment(self, start: int, n_actions: int) -> Observations:
+        """The n_actions + 1 observations a segment of a demonstration starting at action ``start``
+        (0-based) uses: steps start .. start + n_actions (clamped to the last step)."""
+        return self.select(torch.arange(start, start + n_actions + 1))
 
     def to(self, device) -> Observations:
         return Observations(self.obs_feats.to(device), self.obs_mask.to(device), self.state_feats.to(device))
@@ -202,7 +208,7 @@ class Executor(Saveable):
         specs = list(specs)
         if tokenizer is None:
             if texts is not None:
-                texts = list(texts) + [step_text(s) for s in specs] + [STOP_TEXT]
+                texts = list(texts) + [step_text(s) for s in specs] + grammar_texts() + [STOP_TEXT]
             tokenizer = build_tokenizer(config.backbone, texts)
         self.tokenizer = tokenizer
         self.backbone = build_backbone(config.backbone, tokenizer, _saved_dir)
@@ -494,6 +500,19 @@ class Executor(Saveable):
         pos = torch.arange(len(toks), device=logp.device)
         lp = float(logp[pos, torch.tensor(toks, device=logp.device)].sum())
         return lp, ExecutorState(state.memory, cache, toks[-1], state.steps + 1)
+
+    @torch.no_grad()
+    def candidate_log_probs(
+        self,
+        state: ExecutorState,
+        obs_feats: Tensor,
+        obs_mask: Tensor,
+        state_feats: Tensor,
+        candidates: Sequence[ActionSpec | None],
+    ) -> Tensor:
+        """log pi_E of each candidate next step (an ActionSpec, or None for STOP) -> (len(candidates),).
+        ``state`` stays usable (each candidate is scored on a fork)."""
+        return torch.tensor([self.force(self.fork(state), obs_feats, obs_mask, state_feats, c)[0] for c in candidates])
 
     @torch.no_grad()
     def decode_segment(

@@ -13,7 +13,7 @@ from pathlib import Path
 from torch import Tensor
 
 from sl3.alfred.language import ActionSpec
-from sl3.models.actions import actions_to_text, repeat_words, step_text
+from sl3.models.actions import actions_to_text, grammar_texts, repeat_words, step_text
 from sl3.models.config import ProposalConfig
 from sl3.models.seq2seq import Seq2SeqModel
 from sl3.models.tokenizer import TextTokenizer
@@ -32,7 +32,7 @@ class Proposal(Seq2SeqModel):
         _saved_dir: Path | None = None,
     ):
         if texts is not None:
-            texts = list(texts) + [step_text(s) for s in specs]
+            texts = list(texts) + [step_text(s) for s in specs] + grammar_texts()
         super().__init__(config, tokenizer=tokenizer, texts=texts, _saved_dir=_saved_dir)
 
     @classmethod

@@ -92,8 +92,8 @@ class TrainConfig:
 
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "quick": dict(preset="quick", backbone="tiny", max_demos=2000, iterations=2, max_epochs=6, q_epochs=6,
-                  controller_epochs=6),
+    "quick": dict(preset="quick", backbone="tiny", max_demos=2000, iterations=2, max_epochs=3, q_epochs=2,
+                  controller_epochs=3, d_model=64, batch_size=32),
     "default": dict(preset="default", backbone="tiny", max_demos=None, iterations=3, max_epochs=10,
                     q_epochs=8, controller_epochs=8),
     "paper": dict(preset="paper", backbone="minilm", max_demos=None, iterations=3, lr=1e-4, max_epochs=10,
