@@ -36,7 +36,9 @@ def test_bfs_is_shortest_on_small_graphs() -> None:
         start = AgentPose(0, 0, 0, 0)
         for goal_cell in nav:
             for goal_h in (0, 30):
-                is_goal = lambda p, g=goal_cell, h=goal_h: (p.ix, p.iz) == g and p.horizon == h
+                def is_goal(p, g=goal_cell, h=goal_h):  # noqa: ANN001, ANN202
+                    return (p.ix, p.iz) == g and p.horizon == h
+
                 path = bfs(start, lambda p, nav=nav: successors(p, nav), is_goal)
                 assert path is not None
                 assert len(path) == _relaxation_length(start, nav, is_goal)

@@ -37,6 +37,7 @@ def register(sub: Any) -> None:
     rp.add_argument("--split", default="valid_seen", help="split the tables are computed on")
     rp.add_argument("--limit", type=int, default=None, help="evaluate on the first N trajectories")
     rp.add_argument("--seeds", type=int, default=1)
+    rp.add_argument("--epochs", type=int, default=None, help="max epochs of every model (default: the preset's)")
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=_reproduce)
 
@@ -100,6 +101,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     from sl3.evaluate.report import reproduce
 
     out = Path(args.out or f"runs/reproduce-{args.preset}")
-    res = reproduce(args.preset, out, data=args.data, split=args.split, limit=args.limit, seeds=args.seeds)
+    extra = {} if args.epochs is None else {"max_epochs": args.epochs, "q_epochs": args.epochs,
+                                            "controller_epochs": args.epochs}
+    res = reproduce(args.preset, out, data=args.data, split=args.split, limit=args.limit, seeds=args.seeds,
+                    extra=extra)
     emit(res, args.json, lambda r: f"report: {r['report']}")
     return 0

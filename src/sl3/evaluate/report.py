@@ -54,11 +54,12 @@ def _finished(run_dir: Path, variant: str, iterations: int) -> bool:
     return final in done
 
 
-def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: int, obs_cache: Path) -> Path:
+def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: int, obs_cache: Path,
+                  extra: dict[str, Any] | None = None) -> Path:
     from sl3.train.config import preset_config
     from sl3.train.run import train
 
-    cfg = preset_config(preset, data=data, seed=seed, **v.overrides)
+    cfg = preset_config(preset, data=data, seed=seed, **{**(extra or {}), **v.overrides})
     run_dir = out / "runs" / (v.key if seed == 0 else f"{v.key}-seed{seed}")
     if (run_dir / "config.json").exists() and _finished(run_dir, cfg.variant, cfg.iterations):
         print(f"[reproduce] {v.name}: finished run found in {run_dir}", file=sys.stderr)
@@ -95,7 +96,9 @@ def segmentation_curve(run_dir: Path) -> list[dict[str, Any]]:
 
 
 def reproduce(preset: str, out: Path, data: str | None = None, split: str = "valid_seen", limit: int | None = None,
-              seeds: int = 1) -> dict[str, Any]:
+              seeds: int = 1, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Train every variant of the preset (resuming unfinished runs), evaluate each on `split`, write the
+    report. `extra`: config overrides applied to every run (e.g. fewer epochs)."""
     t0 = time.time()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -107,7 +110,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
     run_dirs: dict[str, Path] = {}
     for v in variants_for(preset):
         for seed in range(seeds):
-            run_dir = train_variant(preset, v, out, data, seed, obs_cache)
+            run_dir = train_variant(preset, v, out, data, seed, obs_cache, extra)
             run_dirs.setdefault(v.name, run_dir)
             key = v.key if seed == 0 else f"{v.key}-seed{seed}"
             sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
@@ -118,7 +121,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
     if preset not in ("quick", "micro"):
         for f in SUPERVISION_FRACTIONS:
             v = Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"fraction": f})
-            run_dir = train_variant(preset, v, out, data, 0, obs_cache)
+            run_dir = train_variant(preset, v, out, data, 0, obs_cache, extra)
             supervision[f] = evaluate_variant(run_dir, out, v.key, split, data, limit, ("offline",))["offline"]
     wall = time.time() - t0
     report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds)

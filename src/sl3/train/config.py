@@ -99,7 +99,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(preset="paper", backbone="minilm", max_demos=None, iterations=3, lr=1e-4, max_epochs=10,
                   q_epochs=8, controller_epochs=8, action_mode="text", batch_size=16),
     # a micro-run for tests and smoke checks: about 60 demonstrations
-    "micro": dict(preset="micro", backbone="tiny", max_demos=60, iterations=2, max_epochs=3, q_epochs=3,
+    "micro": dict(preset="micro", backbone="tiny", max_demos=48, iterations=2, max_epochs=3, q_epochs=3,
                   controller_epochs=3, d_model=32, layers=1, batch_size=16, fraction=0.3, patience=3, lr=3e-3),
 }
 

@@ -1,0 +1,67 @@
+"""`sl3 reproduce`, `sl3 evaluate`, `sl3 plan` on micro-runs: every table and plot of the report is there."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sl3.cli import main
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory: pytest.TempPathFactory, data_dir: Path) -> Path:
+    out = tmp_path_factory.mktemp("repro")
+    assert main(["reproduce", "--preset", "micro", "--out", str(out), "--limit", "3", "--epochs", "1",
+                 "--data", str(data_dir)]) == 0
+    return out
+
+
+def test_report_has_every_table_and_plot(reproduced: Path) -> None:
+    report = (reproduced / "report.md").read_text()
+    for heading in ["Table 2a", "Table 2b", "Table 3", "Controller plan accuracy",
+                    "Segmentation of the unannotated train demonstrations"]:
+        assert heading in report, heading
+    for name in ["(SL)^3 (10%)", "seq2seq", "seq2seq2seq", "(SL)^3+planner (10%)"]:
+        assert f"ours: {name}" in report, name
+    assert "paper: (SL)^3 (10%)" in report and "valid_seen" in report
+    assert "fewer than 3" in report  # one seed per row, said so
+    for png in ["subtask_success.png", "segmentation_example.png"]:
+        assert (reproduced / png).stat().st_size > 1000
+        assert f"]({png})" in report
+
+
+def test_evaluate_json_keys_and_counts(reproduced: Path, data_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    res = json.loads((reproduced / "eval" / "sl3-10.json").read_text())
+    assert {"offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner"} <= set(res)
+    assert res["split"] == "valid_seen" and res["trajectories"] == 3
+    assert res["offline"]["mean"]["n"] == sum(v["n"] for v in res["offline"]["by_type"].values())
+    assert res["end_to_end"]["success_rate"]["n"] == 3
+    capsys.readouterr()
+    run = reproduced / "runs" / "sl3-10"
+    assert main(["evaluate", "--run", str(run), "--limit", "2", "--sections", "offline,plan", "--json",
+                 "--data", str(data_dir)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) >= {"offline", "plan"} and "online" not in out
+
+
+def test_plan_and_ood(reproduced: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run = str(reproduced / "runs" / "sl3-10")
+    capsys.readouterr()
+    assert main(["plan", "slice a heated apple", "--run", run, "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["goal"] == "slice a heated apple" and isinstance(res["plan"], list)
+    assert main(["evaluate", "--run", run, "--ood", "--json"]) == 0
+    ood = json.loads(capsys.readouterr().out)
+    assert ood["prompts"] == len(ood["plans"]) >= 10
+    assert main(["plan", "x", "--run", str(reproduced / "runs" / "seq2seq")]) == 2  # no controller
+
+
+def test_reproduce_resumes_finished_runs(reproduced: Path, data_dir: Path) -> None:
+    before = (reproduced / "runs" / "sl3-10" / "state.json").read_text()
+    assert main(["reproduce", "--preset", "micro", "--out", str(reproduced), "--limit", "3", "--epochs", "1",
+                 "--data", str(data_dir)]) == 0
+    assert (reproduced / "runs" / "sl3-10" / "state.json").read_text() == before
