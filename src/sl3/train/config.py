@@ -48,6 +48,8 @@ class TrainConfig:
     max_segment_len: int = 40  # L of the DP
     # at t > 1 also align unannotated demos to pi_C's plan for their goal, keep the likelier (sl3.train.sl3)
     relabel_with_plans: bool = True
+    # q's fit in the last iteration changes no label of this run (none follows); False saves its time
+    final_q_update: bool = True
     hmm_config: str = "default"
     dropout: float = 0.1
     device: str = "cpu"
@@ -93,7 +95,7 @@ class TrainConfig:
 
 PRESETS: dict[str, dict[str, Any]] = {
     "quick": dict(preset="quick", backbone="tiny", max_demos=2000, iterations=2, max_epochs=3, q_epochs=2,
-                  controller_epochs=3, d_model=64, batch_size=32),
+                  controller_epochs=3, d_model=64, layers=1, batch_size=32, final_q_update=False),
     "default": dict(preset="default", backbone="tiny", max_demos=None, iterations=3, max_epochs=10,
                     q_epochs=8, controller_epochs=8),
     "paper": dict(preset="paper", backbone="minilm", max_demos=None, iterations=3, lr=1e-4, max_epochs=10,

@@ -158,7 +158,8 @@ class SL3Trainer:
         """Segment every demo by Algorithm 2 under pi_E's segment scores.
 
         Annotated demos are aligned to their given descriptions. An unannotated demo is aligned to its
-        current labels and, when `relabel_with_plans` is set, also to pi_C's plan for its goal; the
+        current labels and, when `relabel_with_plans` is set and pi_C's plan for its goal has another number
+        of steps, also to that plan; the
         (labels, alignment) pair with the higher joint log-likelihood log pi_C(tau | g) + log pi_E(a | tau)
         (paper eq. 1) is kept. That is still coordinate ascent on eq. 2 (a better tau and alpha are never
         rejected), and it lets the number of segments of an unannotated demo move away from the HMM's.
@@ -180,7 +181,9 @@ class SL3Trainer:
             score, bounds = self.align(demo, labels)
             if not annotated and demo.demo_id in cands:
                 plan = tuple(cands[demo.demo_id])
-                if plan and plan != labels:
+                # Only a plan with another number of steps is tried: with as many steps as the current
+                # labels it rarely moves a boundary, and each try costs a second scoring of the demo.
+                if plan and len(plan) != len(labels):
                     p_score, p_bounds = self.align(demo, plan)
                     with torch.no_grad():
                         lc = ctl.log_likelihood([demo.goal, demo.goal], [list(labels), list(plan)])
@@ -264,6 +267,9 @@ class SL3Trainer:
             self.fit_settings(seed + 1, self.cfg.controller_epochs), "pi_C", self.log, self.world, phase)
         fit(self.models.executor, executor_ll(store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
             self.log, self.world, phase)
+        if phase == f"it{self.cfg.iterations}.update" and not self.cfg.final_q_update:
+            self.log.log(phase=phase, model="q", event="skipped", reason="final_q_update is off")
+            return
         fit(self.models.proposal, proposal_ll, props, dprops, self.fit_settings(seed + 3, self.cfg.q_epochs),
             "q", self.log, self.world, phase)
 
