@@ -15,7 +15,7 @@ def register(sub: Any) -> None:
     ev.add_argument("--run", required=True, metavar="RUN", help="run directory written by `sl3 train`")
     ev.add_argument("--data", metavar="DIR")
     ev.add_argument("--split", default="valid_seen")
-    ev.add_argument("--limit", type=int, default=None, metavar="N", help="first N trajectories of the split")
+    ev.add_argument("--limit", type=int, default=None, metavar="N", help="N trajectories evenly spaced over the split")
     ev.add_argument("--all-annotations", action="store_true", help="every (trajectory, annotation) pair, not one per trajectory")
     ev.add_argument("--sections", default=",".join(_sections()), help="comma-separated subset of the evaluations")
     ev.add_argument("--ood", action="store_true", help="only the built-in out-of-distribution goals (paper Appendix A)")
@@ -35,7 +35,8 @@ def register(sub: Any) -> None:
     rp.add_argument("--out", default=None, metavar="DIR", help="default: runs/reproduce-PRESET")
     rp.add_argument("--data", metavar="DIR")
     rp.add_argument("--split", default="valid_seen", help="split the tables are computed on")
-    rp.add_argument("--limit", type=int, default=None, help="evaluate on the first N trajectories")
+    rp.add_argument("--limit", type=int, default=None,
+                    help="evaluate on N trajectories evenly spaced over the split (quick: 60, micro: 8)")
     rp.add_argument("--seeds", type=int, default=1)
     rp.add_argument("--epochs", type=int, default=None, help="max epochs of every model (default: the preset's)")
     rp.add_argument("--json", action="store_true")

@@ -45,8 +45,11 @@ def load_agent(run_dir: Path, use_planner: bool = False) -> tuple[Agent, TrainCo
 def eval_demos(data_dir: Path, split: str, limit: int | None, all_annotations: bool) -> list[Demonstration]:
     if split == "valid_unseen":
         raise UsageError("valid_unseen is held out: sl3 does not evaluate on it during development")
-    result = load_split(data_dir, split, limit=limit)
-    demos = build_demonstrations(result.trajectories)
+    trajs = load_split(data_dir, split).trajectories
+    if limit is not None and limit < len(trajs):
+        # evenly spaced over the split (its file is grouped by task type), so every type is represented
+        trajs = tuple(trajs[round(i * len(trajs) / limit)] for i in range(limit))
+    demos = build_demonstrations(trajs)
     if not all_annotations:  # one (the first valid) annotation per trajectory
         seen: set[str] = set()
         demos = [d for d in demos if not (d.trajectory.task_id in seen or seen.add(d.trajectory.task_id))]

@@ -40,6 +40,7 @@ class TrainConfig:
     max_epochs: int = 8
     patience: int = 2  # early stopping on the dev split's loss
     q_epochs: int = 8
+    q_init_epochs: int = 20  # q's initialisation on the annotated demos (cheap, and every label depends on it)
     controller_epochs: int = 8
     # model sizes and the segmentation DP
     d_model: int = 128
@@ -48,6 +49,8 @@ class TrainConfig:
     max_segment_len: int = 40  # L of the DP
     # at t > 1 also align unannotated demos to pi_C's plan for their goal, keep the likelier (sl3.train.sl3)
     relabel_with_plans: bool = True
+    # segment the dev demos by the DP too (else they keep their first segmentation; only early stopping sees them)
+    dp_dev: bool = True
     # q's fit in the last iteration changes no label of this run (none follows); False saves its time
     final_q_update: bool = True
     hmm_config: str = "default"
@@ -94,15 +97,16 @@ class TrainConfig:
 
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "quick": dict(preset="quick", backbone="tiny", max_demos=2000, iterations=2, max_epochs=3, q_epochs=2,
-                  controller_epochs=3, d_model=64, layers=1, batch_size=32, final_q_update=False),
+    "quick": dict(preset="quick", backbone="tiny", max_demos=2000, iterations=2, max_epochs=3, q_epochs=1,
+                  controller_epochs=8, d_model=64, layers=1, batch_size=32, final_q_update=False, lr=3e-3,
+                  dp_dev=False),
     "default": dict(preset="default", backbone="tiny", max_demos=None, iterations=3, max_epochs=10,
                     q_epochs=8, controller_epochs=8),
     "paper": dict(preset="paper", backbone="minilm", max_demos=None, iterations=3, lr=1e-4, max_epochs=10,
                   q_epochs=8, controller_epochs=8, action_mode="text", batch_size=16),
     # a micro-run for tests and smoke checks: about 60 demonstrations
     "micro": dict(preset="micro", backbone="tiny", max_demos=48, iterations=2, max_epochs=3, q_epochs=3,
-                  controller_epochs=3, d_model=32, layers=1, batch_size=16, fraction=0.3, patience=3, lr=3e-3),
+                  controller_epochs=3, q_init_epochs=6, d_model=32, layers=1, batch_size=16, fraction=0.3, patience=3, lr=3e-3),
 }
 
 

@@ -132,7 +132,8 @@ class SL3Trainer:
 
     def dp_targets(self) -> list[Demonstration]:
         d = self.data
-        return [x for x in d.all_demos if x.demo_id in d.annotated_ids or not self.cfg.no_latent]
+        pool = d.all_demos if self.cfg.dp_dev else d.train_demos
+        return [x for x in pool if x.demo_id in d.annotated_ids or not self.cfg.no_latent]
 
     def align(self, demo: Demonstration, labels: Sequence[str]) -> tuple[float, tuple[int, ...] | None]:
         return dp_align(self.models.executor, demo, labels, self.data.store.demo(demo.trajectory.task_id),
@@ -255,7 +256,7 @@ class SL3Trainer:
         dev = [x for x in d.dev_demos if x.demo_id in d.annotated_ids]
         _, _, props = self.examples(train)
         _, _, dev_props = self.examples(dev)
-        fit(self.models.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.q_epochs),
+        fit(self.models.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.q_init_epochs),
             "q", self.log, self.world, phase)
 
     def update(self, phase: str, seed: int) -> None:
