@@ -59,7 +59,12 @@ def eval_demos(data_dir: Path, split: str, limit: int | None, all_annotations: b
 def evaluate_run(run_dir: Path, split: str = "valid_seen", data: str | None = None, limit: int | None = None,
                  sections: Sequence[str] = SECTIONS, all_annotations: bool = False,
                  max_subtask_steps: int = 100) -> dict[str, Any]:
-    torch.set_grad_enabled(False)
+    with torch.no_grad():
+        return _evaluate(run_dir, split, data, limit, sections, all_annotations, max_subtask_steps)
+
+
+def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, sections: Sequence[str],
+              all_annotations: bool, max_subtask_steps: int) -> dict[str, Any]:
     data_dir = resolve_data_dir(data)
     agent, cfg = load_agent(run_dir)
     demos = eval_demos(data_dir, split, limit, all_annotations)

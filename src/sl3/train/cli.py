@@ -30,8 +30,9 @@ def register(sub: Any) -> None:
     p.add_argument("--max-demos", type=int, default=None, help="subset of train demonstrations")
     p.add_argument("--epochs", type=int, default=None, help="max epochs of every model in every update phase")
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N")
-    p.add_argument("--hmm", default=None, choices=["default", "paper"],
-                   help="first segmentation: sl3's tuned HMM (default) or the paper's plain 3-state HMM")
+    p.add_argument("--hmm", default=None, choices=["default", "paper", "kind3"],
+                   help="first segmentation: sl3's tuned HMM (default), the paper's plain 3-state HMM, or a "
+                        "weaker 3-state HMM cut where navigation and interaction alternate (kind3)")
     p.add_argument("--obs-cache", default=None, metavar="PATH", help="observation cache (.npz) to read/write")
     p.add_argument("--stop-after", default=None, metavar="PHASE", help=argparse.SUPPRESS)
     p.set_defaults(func=_train)

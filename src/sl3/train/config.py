@@ -47,8 +47,10 @@ class TrainConfig:
     layers: int = 2
     action_mode: str = "compact"  # compact | text
     max_segment_len: int = 40  # L of the DP
-    # at t > 1 also align unannotated demos to pi_C's plan for their goal, keep the likelier (sl3.train.sl3)
-    relabel_with_plans: bool = True
+    # at t > 1 also align unannotated demos to pi_C's plan for their goal, keep the likelier (sl3.train.sl3).
+    # Off by default: measured on the quick preset it lowered the unannotated segmentation accuracy (the
+    # joint likelihood favours plans with fewer steps), see docs/training.md.
+    relabel_with_plans: bool = False
     # segment the dev demos by the DP too (else they keep their first segmentation; only early stopping sees them)
     dp_dev: bool = True
     # q's fit in the last iteration changes no label of this run (none follows); False saves its time

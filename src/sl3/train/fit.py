@@ -58,6 +58,12 @@ def fit(
     phase: str,
 ) -> dict[str, Any]:
     """Train `model` on `train` examples; returns a summary. Deterministic given settings.seed."""
+    with torch.enable_grad():  # callers may be inside no_grad (evaluation, reproduce)
+        return _fit(model, fn, train, dev, settings, name, log, world, phase)
+
+
+def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any], settings: FitSettings, name: str,
+         log: MetricsLog, world: World, phase: str) -> dict[str, Any]:
     if not train:
         log.log(phase=phase, model=name, event="skipped", reason="no training examples")
         return {"model": name, "epochs": 0, "best_dev": None}
@@ -85,7 +91,7 @@ def fit(
             if mine:
                 loss = -fn(model, mine).sum() / len(idx)
                 loss.backward()
-                total += float(loss) * len(idx)
+                total += loss.item() * len(idx)
             all_reduce_grads(params, world)
             if settings.grad_clip:
                 torch.nn.utils.clip_grad_norm_(params, settings.grad_clip)

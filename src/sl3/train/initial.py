@@ -37,14 +37,21 @@ def adjust_to_count(boundaries: Sequence[int], n: int, k: int) -> list[int]:
     return cuts[1:-1]
 
 
+HMM_CONFIGS = ("default", "paper", "kind3")
+
+
 def hmm_config(name: str, seed: int) -> HMMConfig:
-    """'default': sl3's tuned HMM (docs/segmentation.md); 'paper': the paper's plain 3-state HMM over the
-    12 action symbols with a boundary at every change of state (Appendix B)."""
+    """'default': sl3's tuned HMM (docs/segmentation.md, 93% on train); 'paper': the paper's plain 3-state
+    HMM over the 12 action symbols with a boundary at every change of state (Appendix B); 'kind3': 3 free
+    states, a boundary where navigation and interaction alternate (82% on train, boundaries often one action
+    off: a weaker start that the DP can refine)."""
     if name == "default":
         return HMMConfig(seed=seed)
+    if name == "kind3":
+        return HMMConfig(n_states=3, interaction_states=None, n_init=1, seed=seed)
     if name == "paper":
         return dataclasses.replace(PAPER, seed=seed)
-    raise UsageError(f"hmm_config {name!r}: expected 'default' or 'paper'")
+    raise UsageError(f"hmm_config {name!r}: expected one of {', '.join(HMM_CONFIGS)}")
 
 
 def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str) -> dict[str, Segmentation]:
