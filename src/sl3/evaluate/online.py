@@ -24,11 +24,20 @@ from sl3.evaluate.metrics import Rate, summarise_by_type
 def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_steps: int = 100) -> dict[str, Any]:
     from sl3.alfred.tasks import subgoal_satisfied
 
+    from sl3.errors import UsageError
+
     results: list[tuple[str, bool]] = []
+    skipped = 0
     for d in tqdm(demos, desc="online subtasks", file=sys.stderr, unit="demo"):
         cuts = [0, *d.gold_boundaries]
         for k, sg in enumerate(d.trajectory.subgoals):
-            obs, _ = env.reset(options={"trajectory": d.trajectory, "expert_steps": cuts[k]})
+            try:
+                obs, _ = env.reset(options={"trajectory": d.trajectory, "expert_steps": cuts[k]})
+            except UsageError:
+                # the expert's own prefix fails in our simulator (about 1% of trajectories, see
+                # docs/simulator.md): there is no state to hand over, so the subtask is not scored
+                skipped += 1
+                continue
             desc = agent.first_description(d.goal, d.descriptions[:k])
             if agent.is_planner_step(desc):
                 ok = _planner_goto(env, desc)
@@ -42,7 +51,9 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
 
             run_executor(agent.executor, env, obs, desc, max_steps, on_step=check)
             results.append((sg.action, reached["ok"]))
-    return summarise_by_type(results)
+    out = summarise_by_type(results)
+    out["skipped_expert_prefix_failed"] = skipped
+    return out
 
 
 def _planner_goto(env: Any, description: str) -> bool:
