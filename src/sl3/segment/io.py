@@ -1,4 +1,4 @@
-"""The segmentations file: JSON lines, one demonstration a line (docs/TEAM_NOTES.md).
+"""The segmentations file: JSON lines, one demonstration a line (docs/CONVENTIONS.md).
 
     {"demo_id": str, "n_actions": int, "boundaries": [i, ...], "labels": [str, ...] | null,
      "method": "hmm" | "gold" | "dp"}
