@@ -273,6 +273,19 @@ def _cache_kwarg(module: nn.Module) -> str:
     return "cache" if "cache" in inspect.signature(module.forward).parameters else "past_key_values"
 
 
+def _hf_decode(decoder: nn.Module, cache_kwarg: str, x: Tensor, memory: Memory, cache: Any, use_cache: bool
+               ) -> tuple[Tensor, Any]:
+    """Run a Hugging Face decoder stack on input embeddings x (B, T, d) with cross-attention to memory."""
+    out = decoder(
+        inputs_embeds=x,
+        encoder_hidden_states=memory.hidden,
+        encoder_attention_mask=memory.mask.long(),
+        use_cache=use_cache,
+        **{cache_kwarg: cache},
+    )
+    return out.last_hidden_state, (_out_cache(out) if use_cache else None)
+
+
 def _out_cache(out) -> Any:
     c = getattr(out, "cache", None)
     return c if c is not None else getattr(out, "past_key_values", None)
@@ -330,15 +343,7 @@ class MiniLMBackbone(Backbone):
 
     def decode(self, memory, inputs_embeds=None, input_ids=None, cache=None, use_cache=False):
         x = self._decoder_inputs(inputs_embeds, input_ids)
-        kwargs = {self._ck: cache}
-        out = self.decoder.bert(
-            inputs_embeds=x,
-            encoder_hidden_states=memory.hidden,
-            encoder_attention_mask=memory.mask.long(),
-            use_cache=use_cache,
-            **kwargs,
-        )
-        return out.last_hidden_state, (_out_cache(out) if use_cache else None)
+        return _hf_decode(self.decoder.bert, self._ck, x, memory, cache, use_cache)
 
     def lm_logits(self, hidden: Tensor) -> Tensor:
         return self.decoder.cls(hidden)
@@ -403,15 +408,7 @@ class HFSeq2SeqBackbone(Backbone):
             from transformers import DynamicCache, EncoderDecoderCache
 
             cache = EncoderDecoderCache(DynamicCache(), DynamicCache())
-        kwargs = {self._ck: cache}
-        out = self.model.get_decoder()(
-            inputs_embeds=x,
-            encoder_hidden_states=memory.hidden,
-            encoder_attention_mask=memory.mask.long(),
-            use_cache=use_cache,
-            **kwargs,
-        )
-        return out.last_hidden_state, (_out_cache(out) if use_cache else None)
+        return _hf_decode(self.model.get_decoder(), self._ck, x, memory, cache, use_cache)
 
     def lm_logits(self, hidden: Tensor) -> Tensor:
         logits = self.model.get_output_embeddings()(hidden * self._scale)
