@@ -97,13 +97,30 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
         assert acc and all(v == 1.0 for v in acc.values())
 
 
-def test_torchrun_two_processes(tmp_path: Path, obs_cache: Path, data_dir: Path) -> None:
-    # rank 0 replays the observations into the cache (if no earlier test did) while rank 1 waits
+def epoch_nlls(run_dir: Path) -> list[tuple[str, str, int, float, float]]:
+    return [(r["phase"], r["model"], r["epoch"], r["train_nll"], r["dev_nll"]) for r in read_metrics(run_dir)
+            if "epoch" in r]
+
+
+def test_torchrun_two_processes_match_one(tmp_path: Path, obs_cache: Path, data_dir: Path) -> None:
+    """2 ranks (gloo) reach the single-process run up to floating-point noise (dropout off: its masks are
+    drawn per rank)."""
+    cfg = preset_config("micro", max_epochs=1, q_epochs=1, controller_epochs=1, iterations=1, dropout=0.0)
+    single = train(cfg, tmp_path / "single", obs_cache=obs_cache)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29533",
-           "-m", "sl3.cli", "train", "--preset", "micro", "--epochs", "1", "--iterations", "1",
+           "-m", "sl3.cli", "train", "--preset", "micro", "--epochs", "1", "--iterations", "1", "--dropout", "0",
            "--out", str(tmp_path / "ddp"), "--obs-cache", str(obs_cache), "--data", str(data_dir)]
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
-    assert RunState.load(tmp_path / "ddp").done[-1] == "it1.update"
-    assert (tmp_path / "ddp" / "models" / "executor" / "config.json").exists()
+    ddp = tmp_path / "ddp"
+    assert RunState.load(ddp).done[-1] == "it1.update"
+    a, b = epoch_nlls(single), epoch_nlls(ddp)
+    assert [x[:3] for x in a] == [x[:3] for x in b]
+    for x, y in zip(a, b):
+        assert x[3] == pytest.approx(y[3], rel=1e-3) and x[4] == pytest.approx(y[4], rel=1e-3), (x, y)
+    assert (single / "segmentations" / "it1.jsonl").read_text() == (ddp / "segmentations" / "it1.jsonl").read_text()
+    for name in ("controller", "executor", "proposal"):
+        pa, pb = params(single, name), params(ddp, name)
+        for k in pa:
+            assert torch.allclose(pa[k], pb[k], atol=2e-2), f"{name}.{k}"

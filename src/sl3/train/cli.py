@@ -33,6 +33,7 @@ def register(sub: Any) -> None:
     p.add_argument("--hmm", default=None, choices=["default", "paper", "kind3"],
                    help="first segmentation: sl3's tuned HMM (default), the paper's plain 3-state HMM, or a "
                         "weaker 3-state HMM cut where navigation and interaction alternate (kind3)")
+    p.add_argument("--dropout", type=float, default=None, help="dropout of every model (default: the preset's)")
     p.add_argument("--obs-cache", default=None, metavar="PATH", help="observation cache (.npz) to read/write")
     p.add_argument("--stop-after", default=None, metavar="PHASE", help=argparse.SUPPRESS)
     p.set_defaults(func=_train)
@@ -46,7 +47,7 @@ def config_from_args(args: argparse.Namespace):  # noqa: ANN201
         fraction = 1.0
     over = dict(variant=args.variant, backbone=args.backbone, iterations=args.iterations, seed=args.seed,
                 max_demos=args.max_demos, fraction=fraction, data=args.data, device=args.device,
-                max_epochs=args.epochs, q_epochs=args.epochs, controller_epochs=args.epochs, hmm_config=args.hmm)
+                max_epochs=args.epochs, q_epochs=args.epochs, controller_epochs=args.epochs, hmm_config=args.hmm, dropout=args.dropout)
     if args.no_pretrain:
         over["pretrained"] = False
     if args.no_latent:
