@@ -258,15 +258,30 @@ class ObservationCache(Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]):
         self.k_max = int(self.meta["k_max"])
 
     def __getitem__(self, task_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.rows(task_id, np.arange(self.num_steps(task_id)))
+
+    def __contains__(self, task_id: object) -> bool:
+        return task_id in self._index
+
+    def num_steps(self, task_id: str) -> int:
         k = self._index[task_id]
+        return int(self._step_off[k + 1] - self._step_off[k])
+
+    def rows(self, task_id: str, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Dense rows at the given step indices of one trajectory (clamped to its last step):
+        obs_feats (len, K, F), obs_mask (len, K), state_feats (len, S)."""
+        try:
+            k = self._index[task_id]
+        except KeyError:
+            raise DataError(f"observation cache {self.path} has no trajectory {task_id}") from None
         a, b = int(self._step_off[k]), int(self._step_off[k + 1])
-        T = b - a
-        feats = np.zeros((T, self.k_max, ob.OBJECT_FEATURES), dtype=np.float32)
-        mask = np.zeros((T, self.k_max), dtype=bool)
-        for t in range(T):
+        steps = np.minimum(np.asarray(steps, dtype=np.int64), b - a - 1)
+        feats = np.zeros((len(steps), self.k_max, ob.OBJECT_FEATURES), dtype=np.float32)
+        mask = np.zeros((len(steps), self.k_max), dtype=bool)
+        for i, t in enumerate(steps):
             lo, hi = int(self._obj_off[a + t]), int(self._obj_off[a + t + 1])
-            feats[t], mask[t] = ob.expand_objects(self._cls[lo:hi], self._rows[lo:hi], self.k_max)
-        return feats, mask, ob.expand_states(self._state[a:b])
+            feats[i], mask[i] = ob.expand_objects(self._cls[lo:hi], self._rows[lo:hi], self.k_max)
+        return feats, mask, ob.expand_states(self._state[a + steps])
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._ids)

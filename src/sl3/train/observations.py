@@ -16,9 +16,7 @@ from typing import Iterable
 import numpy as np
 import torch
 
-from sl3.alfred import observation as ob
 from sl3.alfred.records import Trajectory
-from sl3.errors import DataError
 from sl3.models.executor import Observations
 
 
@@ -29,30 +27,17 @@ class ObservationStore:
         self.cache = cache
 
     def __contains__(self, task_id: str) -> bool:
-        return task_id in self.cache._index
+        return task_id in self.cache
 
     def __len__(self) -> int:
         return len(self.cache)
 
     def num_steps(self, task_id: str) -> int:
-        k = self.cache._index[task_id]
-        return int(self.cache._step_off[k + 1] - self.cache._step_off[k])
+        return self.cache.num_steps(task_id)
 
     def rows(self, task_id: str, steps: np.ndarray) -> Observations:
         """Observation rows at the given step indices (clamped to the trajectory's last step)."""
-        c = self.cache
-        try:
-            k = c._index[task_id]
-        except KeyError:
-            raise DataError(f"observation cache {c.path} has no trajectory {task_id}") from None
-        a, b = int(c._step_off[k]), int(c._step_off[k + 1])
-        steps = np.minimum(np.asarray(steps, dtype=np.int64), b - a - 1)
-        feats = np.zeros((len(steps), c.k_max, ob.OBJECT_FEATURES), dtype=np.float32)
-        mask = np.zeros((len(steps), c.k_max), dtype=bool)
-        for i, t in enumerate(steps):
-            lo, hi = int(c._obj_off[a + t]), int(c._obj_off[a + t + 1])
-            feats[i], mask[i] = ob.expand_objects(c._cls[lo:hi], c._rows[lo:hi], c.k_max)
-        state = ob.expand_states(c._state[a + steps])
+        feats, mask, state = self.cache.rows(task_id, steps)
         return Observations(torch.from_numpy(feats), torch.from_numpy(mask), torch.from_numpy(state))
 
     def demo(self, task_id: str) -> Observations:
@@ -74,7 +59,7 @@ def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: 
     cache_path = Path(cache_path)
     if cache_path.exists():
         cache = ObservationCache(cache_path)
-        if wanted <= set(cache._index):
+        if all(t in cache for t in wanted):
             return ObservationStore(cache)
     print(f"replaying {len(trajs)} expert trajectories in the simulator for their observations "
           f"(cached in {cache_path}) ...", file=sys.stderr)
