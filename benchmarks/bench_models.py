@@ -4,7 +4,7 @@ scoring (segments per second at n = 50 actions, m = 7 descriptions, L = 40), plu
     HF_HUB_OFFLINE=1 .venv/bin/python benchmarks/bench_models.py [--backbones tiny minilm] [--json]
 
 Synthetic inputs with the real shapes: observations of OBJECT_FEATURES x STATE_FEATURES from
-sl3.alfred.observation with MAX_OBJECTS slots (about 15 visible), ALFRED-like goal and description text.
+sl3.sim.observation with MAX_OBJECTS slots (about 15 visible), ALFRED-like goal and description text.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import time
 import torch
 
 from sl3.alfred.language import ActionSpec
-from sl3.alfred.observation import MAX_OBJECTS, OBJECT_FEATURES, STATE_FEATURES
+from sl3.sim.observation import MAX_OBJECTS, OBJECT_FEATURES, STATE_FEATURES
 from sl3.models import (
     BackboneConfig,
     Controller,

@@ -11,7 +11,7 @@ import tempfile
 import time
 
 from sl3.alfred.paths import resolve_data_dir
-from sl3.alfred.replay import replay_split
+from sl3.sim.replay import replay_split
 
 
 def main() -> None:

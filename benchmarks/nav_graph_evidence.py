@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/nav_graph_evidence.py [--split valid_seen] [--run RUN --limit 60]
 
-The simulator's navigation graph (sl3.alfred.scene) is the layout's points united with every point an
+The simulator's navigation graph (sl3.sim.scene) is the layout's points united with every point an
 expert of that floor plan stood on, in every split but valid_unseen, and always with the evaluated
 trajectory's own route (`SceneLibrary.for_trajectory`). The layouts miss points AI2-THOR accepted, so the
 expert points are needed to replay experts; but they also open exactly the cells of the route the agent
@@ -27,8 +27,8 @@ from typing import Any
 from sl3.alfred.data import load_split, read_records
 from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.records import Trajectory
-from sl3.alfred.replay import replay_all
-from sl3.alfred.scene import FloorPlanScene, SceneLibrary, build_scenes, grid_index, scenes_from_trajectories
+from sl3.sim.replay import replay_all
+from sl3.sim.scene import FloorPlanScene, SceneLibrary, build_scenes, grid_index, scenes_from_trajectories
 
 
 class TrainOnlyScenes(SceneLibrary):
@@ -64,7 +64,7 @@ def replay_rate(trajs: list[Trajectory], lib: SceneLibrary) -> dict[str, Any]:
 def online_figures(run: Path, split: str, data_dir: Path, limit: int, lib: SceneLibrary) -> dict[str, Any]:
     import torch
 
-    from sl3.alfred.sim import AlfredEnv
+    from sl3.sim.world import AlfredEnv
     from sl3.evaluate import online
     from sl3.evaluate.agent import Agent
     from sl3.evaluate.runner import eval_demos, load_agent

@@ -56,3 +56,17 @@ def write_split(tmp: Path, split: str, objs_or_lines: list, data_dir: Path | Non
             if not (tmp / name).exists():
                 (tmp / name).symlink_to(data_dir / name)
     return tmp
+
+
+@pytest.fixture(scope="session")
+def tiny_data(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """train (first 30 trajectories) and valid_seen (first 10) in a temporary directory; never in the repo."""
+    import shutil
+
+    out = tmp_path_factory.mktemp("alfred_tiny")
+    for split, n in (("train", 30), ("valid_seen", 10)):
+        with gzip.open(data_dir / f"{split}.jsonl.gz", "rt") as f, gzip.open(out / f"{split}.jsonl.gz", "wt") as g:
+            for _, line in zip(range(n), f):
+                g.write(line)
+    shutil.copy(data_dir / "constants.json", out / "constants.json")
+    return out

@@ -58,7 +58,7 @@ class UselessExecutor:
 
 @pytest.fixture(scope="module")
 def setting(data_dir: Path) -> tuple[Any, list[Any]]:
-    from sl3.alfred.sim import AlfredEnv
+    from sl3.sim.world import AlfredEnv
 
     demos = eval_demos(data_dir, "valid_seen", 6, False)
     return AlfredEnv(data_dir, max_steps=1000), demos

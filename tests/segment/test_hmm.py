@@ -13,8 +13,8 @@ from sl3.segment.metrics import boundaries_from_ids, segmentation_metrics
 
 
 @pytest.fixture(scope="module")
-def subset(real_data: Path):
-    trajs = load_split(real_data, "train", limit=300).trajectories
+def subset(data_dir: Path):
+    trajs = load_split(data_dir, "train", limit=300).trajectories
     seqs = [[a.action for a in t.low_actions] for t in trajs]
     gold = [boundaries_from_ids([a.high_idx for a in t.low_actions]) for t in trajs]
     return seqs, gold

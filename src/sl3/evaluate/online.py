@@ -34,7 +34,7 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
     subgoal's object visible, within 2 actions of the planner's target pose), "visible" with any instance
     of the target class in view, which an agent that does nothing meets for 23% of valid_seen's GoTo
     subtasks (docs/evaluation.md)."""
-    from sl3.alfred.tasks import alfred_goto_satisfied, subgoal_satisfied
+    from sl3.sim.tasks import alfred_goto_satisfied, subgoal_satisfied
 
     from sl3.errors import UsageError
 
@@ -82,7 +82,7 @@ def _planner_goto(env: Any, description: str) -> tuple[bool, int]:
     """Execute a "Find the X" / "Go to the X" step with the shortest-path planner (ground-truth map).
 
     Returns (reached, actions the simulator refused)."""
-    from sl3.alfred.planner import plan_to_object
+    from sl3.sim.planner import plan_to_object
     from sl3.evaluate.skills import parse_skill
 
     skill = parse_skill(description)
@@ -109,7 +109,7 @@ def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals
     knife on some side table), and any policy would "succeed" there (3 of valid_seen's 251 episodes,
     54 of train's 6,574).
     """
-    from sl3.alfred.tasks import goal_satisfied
+    from sl3.sim.tasks import goal_satisfied
 
     rate = Rate()
     by_type: dict[str, Rate] = {}

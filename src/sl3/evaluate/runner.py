@@ -99,7 +99,7 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
             out["segmentation"] = {"note": f"{cfg.variant} does not segment"}
     env = None
     if any(s in sections for s in ("online", "end_to_end", "end_to_end_planner")):
-        from sl3.alfred.sim import AlfredEnv
+        from sl3.sim.world import AlfredEnv
 
         env = AlfredEnv(data_dir, max_steps=1000)
     if "online" in sections:

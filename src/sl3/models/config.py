@@ -77,7 +77,7 @@ class ExecutorConfig:
     ``action_mode``: ``"text"`` (templated, '.'-terminated action text in the backbone's vocabulary, paper
     Appendix C) or ``"compact"`` (one token per (action, object class, receptacle class) spec).
     ``obs_dim`` / ``state_dim``: F and S of the observation tensors; ``None`` resolves them from
-    ``sl3.alfred.observation`` (OBJECT_FEATURES / STATE_FEATURES) when the model is built, and the resolved
+    ``sl3.sim.observation`` (OBJECT_FEATURES / STATE_FEATURES) when the model is built, and the resolved
     values are what gets saved.
     """
 
@@ -98,14 +98,14 @@ class ExecutorConfig:
 
 
 def resolve_obs_dims(config: ExecutorConfig) -> ExecutorConfig:
-    """Fill obs_dim / state_dim from sl3.alfred.observation when they are None."""
+    """Fill obs_dim / state_dim from sl3.sim.observation when they are None."""
     if config.obs_dim is not None and config.state_dim is not None:
         return config
     try:
-        from sl3.alfred import observation
+        from sl3.sim import observation
     except ImportError as e:
         raise UsageError(
-            "executor obs_dim/state_dim not set and sl3.alfred.observation is not importable; "
+            "executor obs_dim/state_dim not set and sl3.sim.observation is not importable; "
             "pass obs_dim and state_dim explicitly"
         ) from e
 

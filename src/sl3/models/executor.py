@@ -64,7 +64,7 @@ class Observations:
     @classmethod
     def coerce(cls, x: Any) -> Observations:
         """From an Observations, an (obs_feats, obs_mask, state_feats) tuple or a dict with those keys
-        (torch tensors or numpy arrays, e.g. what sl3.alfred.observation exports)."""
+        (torch tensors or numpy arrays, e.g. what sl3.sim.observation exports)."""
         if isinstance(x, Observations):
             return x
         if isinstance(x, dict):

@@ -1,7 +1,7 @@
 """Per-step observations of the training demonstrations, from the simulator's expert replay.
 
 The simulator replays each expert trajectory and records the observation before every action
-(`sl3.alfred.replay`, compact form in an .npz cache); the store expands to dense tensors only the rows
+(`sl3.sim.replay`, compact form in an .npz cache); the store expands to dense tensors only the rows
 that a segment needs, so memory stays that of the compact cache even on all of train. The observation
 after a segment's last action (where pi_E must choose STOP) is the next segment's first observation, or
 the trajectory's last one at the end.
@@ -21,7 +21,7 @@ from sl3.models.executor import Observations
 
 
 class ObservationStore:
-    """Dense observation rows on demand from an `sl3.alfred.replay.ObservationCache`."""
+    """Dense observation rows on demand from an `sl3.sim.replay.ObservationCache`."""
 
     def __init__(self, cache) -> None:  # noqa: ANN001
         self.cache = cache
@@ -51,8 +51,8 @@ class ObservationStore:
 
 def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: Path) -> ObservationStore:
     """Read the observation cache at `cache_path`, replaying (and adding) whatever trajectories it lacks."""
-    from sl3.alfred.replay import ObservationCache, replay_all, write_observation_cache
-    from sl3.alfred.scene import SceneLibrary
+    from sl3.sim.replay import ObservationCache, replay_all, write_observation_cache
+    from sl3.sim.scene import SceneLibrary
 
     trajs = list(trajectories)
     wanted = {t.task_id for t in trajs}

@@ -129,7 +129,7 @@ def build_models(data: RunData, which: Sequence[str] = MODEL_NAMES, executor_tex
     if "controller" in which:
         models.controller = Controller(ControllerConfig(backbone=bb), texts=goals + descs)
     if "executor" in which:
-        from sl3.alfred.observation import OBJECT_FEATURES, STATE_FEATURES
+        from sl3.sim.observation import OBJECT_FEATURES, STATE_FEATURES
 
         ecfg = ExecutorConfig(backbone=bb, action_mode=cfg.action_mode, obs_dim=_width(OBJECT_FEATURES),
                               state_dim=_width(STATE_FEATURES), max_segment_len=cfg.max_segment_len,

@@ -19,7 +19,7 @@ from sl3.alfred.language import class_from_arg, object_class
 from sl3.alfred.records import PddlParams, Subgoal, Trajectory
 
 if TYPE_CHECKING:
-    from sl3.alfred.sim import Obj, World
+    from sl3.sim.world import Obj, World
 
 TASK_TYPES = (
     "pick_and_place_simple",
@@ -142,8 +142,8 @@ def alfred_goto_satisfied(world: World, subgoals: tuple[Subgoal, ...] | list[Sub
     Without a target pose (not in ALFRED's data, but possible in converted logs) only the visibility part
     applies; without a next object, the class test of `subgoal_satisfied`.
     """
-    from sl3.alfred.planner import successors
-    from sl3.alfred.sim import AgentPose
+    from sl3.sim.planner import successors
+    from sl3.sim.world import AgentPose
 
     nxt = subgoals[k + 1] if k + 1 < len(subgoals) else None
     pa = nxt.planner_action if nxt is not None else {}

@@ -23,11 +23,11 @@ from sl3.errors import DataError, UsageError
 # (module, attribute) of each verb group's register function; imported lazily so that `sl3 data`
 # does not pay for importing torch.
 _COMMAND_MODULES: tuple[str, ...] = (
-    "sl3.alfred.cli",
-    "sl3.segment.cli",
-    "sl3.models.cli",
-    "sl3.train.cli",
-    "sl3.evaluate.cli",
+    "sl3.cli.data",
+    "sl3.cli.segment",
+    "sl3.cli.models",
+    "sl3.cli.train",
+    "sl3.cli.evaluate",
 )
 
 

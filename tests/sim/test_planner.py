@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from sl3.alfred.planner import bfs, plan_to_object, successors
-from sl3.alfred.sim import AgentPose, to_act
-from tests.alfred.test_sim_support import by_type, world
+from sl3.sim.planner import bfs, plan_to_object, successors
+from sl3.sim.world import AgentPose, to_act
+from tests.sim.test_sim_support import by_type, world
 
 
 def _relaxation_length(start, navigable, is_goal):

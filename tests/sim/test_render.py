@@ -6,8 +6,8 @@ from pathlib import Path
 
 from PIL import Image
 
-from sl3.alfred.render import render_state, save_episode_gif, save_png
-from tests.alfred.test_sim_support import samples, world
+from sl3.sim.render import render_state, save_episode_gif, save_png
+from tests.sim.test_sim_support import samples, world
 
 
 def test_png_and_gif(tmp_path: Path) -> None:

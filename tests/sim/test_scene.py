@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from sl3.alfred.data import load_layout
-from sl3.alfred.scene import format_object_id, grid_index, parse_object_id, scenes_from_trajectories
-from tests.alfred.test_sim_support import data_dir, samples
+from sl3.sim.scene import format_object_id, grid_index, parse_object_id, scenes_from_trajectories
+from tests.sim.test_sim_support import data_dir, samples
 
 
 def test_object_id_round_trip() -> None:

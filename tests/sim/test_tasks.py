@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from sl3.alfred.sim import to_act
-from sl3.alfred.tasks import goal_conditions, goal_satisfied, subgoal_satisfied
-from tests.alfred.test_sim_support import by_type, samples, world
+from sl3.sim.world import to_act
+from sl3.sim.tasks import goal_conditions, goal_satisfied, subgoal_satisfied
+from tests.sim.test_sim_support import by_type, samples, world
 
 
 def _replay(t):
@@ -88,7 +88,7 @@ def test_alfred_goto_rule_holds_after_the_expert_leg_and_rarely_before(data_dir)
     class-visibility test (on all of valid_seen: 792 / 794 at the end, 6 / 794 at the start, against
     186 / 794 at the start for class visibility)."""
     from sl3.alfred.data import load_split
-    from sl3.alfred.tasks import GOTO_REACH, alfred_goto_satisfied, goto_target_pose
+    from sl3.sim.tasks import GOTO_REACH, alfred_goto_satisfied, goto_target_pose
 
     trajs = load_split(data_dir, "valid_seen").trajectories[::5]
     end_ok = start_ok = start_visible = n = at_pose = 0
@@ -115,7 +115,7 @@ def test_alfred_goto_rule_holds_after_the_expert_leg_and_rarely_before(data_dir)
 
 def test_goto_target_pose_parses_alfred_locations() -> None:
     from sl3.alfred.records import FrozenDict, Subgoal
-    from sl3.alfred.tasks import goto_target_pose
+    from sl3.sim.tasks import goto_target_pose
 
     sg = Subgoal(0, "GotoLocation", ("dresser",), FrozenDict({"action": "GotoLocation", "location": "loc|9|6|1|45"}))
     assert goto_target_pose(sg) == (9, 6, 90, 45)

@@ -2,7 +2,7 @@
 
 `World` holds one episode's state (agent pose, objects, containment, object states) and implements the
 semantics of ALFRED's actions; `AlfredEnv` wraps it as a gymnasium Env. AI2-THOR itself cannot run here,
-so the world is rebuilt from the data (sl3.alfred.scene) and every rule below says where it comes from.
+so the world is rebuilt from the data (sl3.sim.scene) and every rule below says where it comes from.
 
 Geometry. Pose = grid position (ix, iz) (x = 0.25 * ix metres), rotation in {0, 90, 180, 270} degrees
 (0 looks along +z, 90 along +x, as in AI2-THOR), horizon in {-30, ..., 60} (positive looks down). The
@@ -26,7 +26,7 @@ from gymnasium import spaces
 
 from sl3.alfred.language import ACTIONS, INTERACTION_ACTIONS, ActionSpec, object_class
 from sl3.alfred.records import LowAction, Trajectory
-from sl3.alfred.scene import (
+from sl3.sim.scene import (
     GRID,
     HIDING_CLASSES,
     OPENABLE_CLASSES,
@@ -698,7 +698,7 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
       reward: 1.0 on the step at which the goal first holds, else 0.0; terminated = the goal holds;
       truncated = max_steps reached.
     obs: {"obs_feats": float32 (K_max, F), "obs_mask": bool (K_max,), "state_feats": float32 (S,)}
-    (sl3.alfred.observation). The world is deterministic; `seed` only seeds gymnasium's RNG.
+    (sl3.sim.observation). The world is deterministic; `seed` only seeds gymnasium's RNG.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"]}
@@ -710,7 +710,7 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         max_steps: int = 1000,
         render_mode: str | None = None,
     ) -> None:
-        from sl3.alfred import observation as ob
+        from sl3.sim import observation as ob
         from sl3.alfred.paths import resolve_data_dir
 
         if scenes is None:
@@ -752,13 +752,13 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
             ok, reason, _, _ = self.world.apply(to_act(a))
             if not ok:
                 raise UsageError(f"expert action {a} failed while restoring the prefix: {reason}")
-        from sl3.alfred.tasks import goal_satisfied
+        from sl3.sim.tasks import goal_satisfied
 
         self._goal_done = goal_satisfied(self.world)
         return self._obs(), {"goal_satisfied": self._goal_done, "step": 0}
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        from sl3.alfred.tasks import goal_satisfied
+        from sl3.sim.tasks import goal_satisfied
 
         if self.world is None:
             raise UsageError("call reset() before step()")
@@ -783,19 +783,19 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         return self._obs(), reward, done, self.steps >= self.max_steps, info
 
     def _obs(self) -> dict[str, np.ndarray]:
-        from sl3.alfred.observation import observe
+        from sl3.sim.observation import observe
 
         assert self.world is not None
         return observe(self.world)
 
     def observation_text(self) -> str:
-        from sl3.alfred.observation import observation_text
+        from sl3.sim.observation import observation_text
 
         assert self.world is not None
         return observation_text(self.world)
 
     def render(self) -> Any:
-        from sl3.alfred.render import render_state
+        from sl3.sim.render import render_state
 
         assert self.world is not None
         return render_state(self.world)

@@ -6,15 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from sl3.alfred import observation as ob
-from sl3.alfred.replay import (
+from sl3.sim import observation as ob
+from sl3.sim.replay import (
     load_observation_cache,
     replay_all,
     replay_trajectory,
     summarize,
     write_observation_cache,
 )
-from tests.alfred.test_sim_support import library, samples, train_head, world
+from tests.sim.test_sim_support import library, samples, train_head, world
 
 
 def test_raw_samples_replay() -> None:
@@ -43,7 +43,7 @@ def test_train_subset_replays_and_false_accepts_are_rare(tmp_path: Path) -> None
         ob.STATE_FEATURES,
     )
     w = world(t)
-    from sl3.alfred.sim import to_act
+    from sl3.sim.world import to_act
 
     for i, a in enumerate(t.low_actions):
         o = ob.observe(w)

@@ -23,7 +23,7 @@ import numpy as np
 from sl3.alfred.language import OBJECT_CLASSES, class_words
 
 if TYPE_CHECKING:
-    from sl3.alfred.sim import World
+    from sl3.sim.world import World
 
 NUM_CLASSES = len(OBJECT_CLASSES)
 CLASS_INDEX = {c: i for i, c in enumerate(OBJECT_CLASSES)}

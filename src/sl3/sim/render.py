@@ -15,7 +15,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from sl3.alfred.records import Trajectory
-    from sl3.alfred.sim import World
+    from sl3.sim.world import World
 
 
 def _figure(world: World, title: str = "") -> object:
@@ -25,7 +25,7 @@ def _figure(world: World, title: str = "") -> object:
     import matplotlib.pyplot as plt
 
     from sl3.alfred.language import class_words
-    from sl3.alfred.sim import GRID, HALF_FOV
+    from sl3.sim.world import GRID, HALF_FOV
 
     fig, ax = plt.subplots(figsize=(7, 7), dpi=100)
     nav = np.array(sorted(world.scene.navigable), dtype=float) * GRID
@@ -108,7 +108,7 @@ def save_episode_gif(
     """Replay `actions` (default: the expert's) from the world's current state and write an animated GIF."""
     from PIL import Image
 
-    from sl3.alfred.sim import to_act
+    from sl3.sim.world import to_act
 
     acts = list(actions) if actions is not None else list(traj.low_actions)
     frames = [Image.fromarray(render_state(world, f"{traj.task_type}: start"))]

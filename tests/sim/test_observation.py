@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from sl3.alfred import observation as ob
+from sl3.sim import observation as ob
 from sl3.alfred.language import OBJECT_CLASSES
-from sl3.alfred.sim import to_act
-from tests.alfred.test_sim_support import samples, world
+from sl3.sim.world import to_act
+from tests.sim.test_sim_support import samples, world
 
 
 def test_constants() -> None:

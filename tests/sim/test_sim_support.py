@@ -7,8 +7,8 @@ from functools import lru_cache
 from sl3.alfred.data import load_split
 from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.records import Trajectory
-from sl3.alfred.scene import SceneLibrary
-from sl3.alfred.sim import World
+from sl3.sim.scene import SceneLibrary
+from sl3.sim.world import World
 
 
 @lru_cache(maxsize=1)

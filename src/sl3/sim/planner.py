@@ -11,10 +11,10 @@ from collections import deque
 from collections.abc import Callable, Hashable, Iterable
 from typing import TYPE_CHECKING
 
-from sl3.alfred.sim import HEADINGS, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, AgentPose
+from sl3.sim.world import HEADINGS, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, AgentPose
 
 if TYPE_CHECKING:
-    from sl3.alfred.sim import World
+    from sl3.sim.world import World
 
 NAV_ORDER = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
 

@@ -1,6 +1,6 @@
 """`sl3 sim replay` and `sl3 sim render`: the symbolic simulator's command line.
 
-The lead wires `register_sim(subparsers)` into sl3.alfred.cli.
+The lead wires `register_sim(subparsers)` into sl3.cli.data.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def _render_replay(s: dict[str, Any]) -> str:
 
 def _replay(args: argparse.Namespace) -> int:
     from sl3.alfred.paths import resolve_data_dir
-    from sl3.alfred.replay import replay_split
+    from sl3.sim.replay import replay_split
     from sl3.cli import emit
 
     if args.split == "valid_unseen":
@@ -80,9 +80,9 @@ def _replay(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     from sl3.alfred.data import load_split
     from sl3.alfred.paths import resolve_data_dir
-    from sl3.alfred.render import save_episode_gif, save_png
-    from sl3.alfred.scene import SceneLibrary
-    from sl3.alfred.sim import World, to_act
+    from sl3.sim.render import save_episode_gif, save_png
+    from sl3.sim.scene import SceneLibrary
+    from sl3.sim.world import World, to_act
 
     data = resolve_data_dir(args.data)
     trajs = load_split(data, args.split, limit=args.index + 1).trajectories

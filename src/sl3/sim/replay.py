@@ -7,7 +7,7 @@ interactions that would already succeed from the pose at the start of the naviga
 (ALFRED's agent had to walk there, so a faithful world refuses most of them).
 
 The observation cache (one .npz per split) holds, for every trajectory, the observation before each of
-its T actions in compact form (see sl3.alfred.observation.observe_compact):
+its T actions in compact form (see sl3.sim.observation.observe_compact):
   task_ids (N,) str; step_offsets (N+1,) int64 into the step arrays; state (sum T, 8) float32;
   obj_offsets (sum T + 1,) int64 into the object arrays; obj_cls (R,) int16; obj_rows (R, 18) float32;
   and meta (JSON: k_max, object_features, state_features, split, version).
@@ -28,12 +28,12 @@ from typing import Any
 
 import numpy as np
 
-from sl3.alfred import observation as ob
+from sl3.sim import observation as ob
 from sl3.alfred.language import INTERACTION_ACTIONS
 from sl3.alfred.records import Trajectory
-from sl3.alfred.scene import SceneLibrary
-from sl3.alfred.sim import AgentPose, World, to_act
-from sl3.alfred.tasks import goal_satisfied
+from sl3.sim.scene import SceneLibrary
+from sl3.sim.world import AgentPose, World, to_act
+from sl3.sim.tasks import goal_satisfied
 from sl3.errors import DataError
 
 CACHE_VERSION = 1

@@ -17,7 +17,7 @@ What ALFRED's data tells us about a floor plan, gathered once per floor plan and
   object's height (a fridge or floor lamp is seen by its body, not by its base). This stands in for
   AI2-THOR's per-object visibility points, which the data does not carry.
 
-Pickupable objects are placed per trajectory from `scene.object_poses` (see `sl3.alfred.sim`).
+Pickupable objects are placed per trajectory from `scene.object_poses` (see `sl3.sim.world`).
 """
 
 from __future__ import annotations

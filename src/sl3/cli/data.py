@@ -49,9 +49,9 @@ def register(sub: Any) -> None:
     sp.set_defaults(func=_split)
 
     try:
-        sim_cli = importlib.import_module("sl3.alfred.sim_cli")
+        sim_cli = importlib.import_module("sl3.cli.sim")
     except ModuleNotFoundError as exc:
-        if exc.name != "sl3.alfred.sim_cli":
+        if exc.name != "sl3.cli.sim":
             raise
     else:
         sim_cli.register_sim(sub)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from sl3.alfred.language import ActionSpec, action_spec
-from sl3.alfred.sim import AlfredEnv, to_act
-from tests.alfred.test_sim_support import by_type, library, samples, world
+from sl3.sim.world import AlfredEnv, to_act
+from tests.sim.test_sim_support import by_type, library, samples, world
 
 
 def _env() -> AlfredEnv:
@@ -51,7 +51,7 @@ def test_illegal_actions_fail_with_reason_and_change_nothing() -> None:
     # make MoveAhead illegal too: face a non-navigable point
     for _ in range(4):
         p = w.pose
-        from sl3.alfred.sim import HEADINGS
+        from sl3.sim.world import HEADINGS
 
         dx, dz = HEADINGS[p.rotation]
         if (p.ix + dx, p.iz + dz) not in w.scene.navigable:
