@@ -9,7 +9,8 @@ from sl3.alfred.language import OBJECT_CLASSES, ActionSpec
 from sl3.models.actions import ActionVocab, CompactActionCodec, TextActionCodec
 from sl3.models.backbones import build_tokenizer
 from sl3.models.config import BackboneConfig, ExecutorConfig
-from sl3.models.executor import Executor, Observations
+from sl3.domain import Observations
+from sl3.models.executor import Executor
 
 from .conftest import OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
 

@@ -9,11 +9,11 @@
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
 from functools import lru_cache
 
 from sl3.alfred.records import LowAction, Subgoal
 from sl3.alfred.validate import ACTIONS, INTERACTION_ACTIONS, NAVIGATION_ACTIONS
+from sl3.domain.actions import ActionSpec
 from sl3.errors import DataError
 
 __all__ = [
@@ -82,19 +82,6 @@ _VERB = {
     "ToggleObjectOff": "turn off",
     "SliceObject": "slice",
 }
-
-
-@dataclass(frozen=True)
-class ActionSpec:
-    """An action as a policy predicts it: the action name and the classes (not instances) it acts on."""
-
-    action: str
-    object_class: str | None = None
-    receptacle_class: str | None = None
-
-    @property
-    def is_interaction(self) -> bool:
-        return self.action in INTERACTION_ACTIONS
 
 
 def object_class(object_id: str) -> str:

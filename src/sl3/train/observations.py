@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from sl3.alfred.records import Trajectory
-from sl3.models.executor import Observations
+from sl3.domain.observations import Observations
 
 
 class ObservationStore:

@@ -1,0 +1,9 @@
+"""The interface between the (SL)^3 core and a domain (docs/architecture.md, "The domain interface")."""
+
+from sl3.domain.actions import ActionLanguage, ActionSpec
+from sl3.domain.demonstration import Demonstration
+from sl3.domain.interface import Domain
+from sl3.domain.observations import Observations, ObservationSource, ObservationSpec
+
+__all__ = ["ActionLanguage", "ActionSpec", "Demonstration", "Domain", "ObservationSource", "ObservationSpec",
+           "Observations"]

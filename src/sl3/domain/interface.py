@@ -1,0 +1,42 @@
+"""The domain interface: everything the (SL)^3 core (segment, models, policies, train) knows of a domain.
+
+(SL)^3 is domain-independent (paper §3): it needs demonstrations (goal text, actions, per-step
+observations, optional step descriptions), an action vocabulary with a text form, and the widths of the
+observation tensors. Online evaluation additionally needs an environment and its subtask / goal tests.
+ALFRED is one implementation (`sl3.domains.alfred`); the tests hold a toy corridor domain that trains
+through the same entry point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+from sl3.domain.actions import ActionLanguage
+from sl3.domain.demonstration import Demonstration
+from sl3.domain.observations import ObservationSource, ObservationSpec
+
+
+@runtime_checkable
+class Domain(Protocol):
+    """A source of demonstrations and the facts about them that the core needs.
+
+    - ``name``: the registry name (saved in a run's config, so `--resume` and evaluation rebuild it);
+    - ``language``: actions and their text form;
+    - ``observation_spec``: F and S of the observation tensors;
+    - ``demonstrations(split)``: every demonstration of a split (bad records are the domain's to report);
+    - ``observations(demos, cache)``: the per-step observations of those demonstrations' episodes, built
+      once and cached at ``cache`` (a file the domain owns; it must rebuild a cache it cannot trust);
+    - ``settings()``: the JSON-able arguments that rebuild this domain with `sl3.domain.registry.make`.
+    """
+
+    name: str
+    language: ActionLanguage
+    observation_spec: ObservationSpec
+
+    def demonstrations(self, split: str) -> list[Demonstration]: ...
+
+    def observations(self, demos: Sequence[Demonstration], cache: Path) -> ObservationSource: ...
+
+    def settings(self) -> dict[str, Any]: ...

@@ -1,0 +1,32 @@
+"""Domains by name, as gymnasium registers environments: a name maps to an entry point "module:factory"
+that is imported only when the domain is made, so the core never imports a domain's package."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from sl3.domain.interface import Domain
+from sl3.errors import UsageError
+
+_ENTRY_POINTS: dict[str, str] = {"alfred": "sl3.domains.alfred:AlfredDomain"}
+
+
+def register(name: str, entry_point: str) -> None:
+    """Make ``name`` build ``entry_point`` ("package.module:callable"); re-registering replaces it."""
+    if ":" not in entry_point:
+        raise ValueError(f"entry point {entry_point!r} is not 'module:callable'")
+    _ENTRY_POINTS[name] = entry_point
+
+
+def names() -> tuple[str, ...]:
+    return tuple(sorted(_ENTRY_POINTS))
+
+
+def make(name: str, **settings: Any) -> Domain:
+    """The domain registered as ``name``, built with ``settings`` (what its ``settings()`` returned)."""
+    if name not in _ENTRY_POINTS:
+        raise UsageError(f"unknown domain {name!r}: expected one of {', '.join(names())}")
+    module, _, attr = _ENTRY_POINTS[name].partition(":")
+    factory = getattr(importlib.import_module(module), attr)
+    return factory(**settings)
