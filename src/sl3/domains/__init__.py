@@ -1,0 +1,1 @@
+"""Implementations of the domain interface (`sl3.domain`): ALFRED."""
