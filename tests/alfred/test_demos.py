@@ -1,4 +1,4 @@
-"""Demonstrations (one per trajectory-annotation pair) and the seeded manifest."""
+"""Demonstrations (one per trajectory-annotation pair)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from sl3.alfred.demos import Manifest, build_demonstrations, check_manifest, make_manifest
+from sl3.alfred.demos import build_demonstrations
+from sl3.alfred.language import action_spec
 from sl3.alfred.records import trajectory_from_dict
-from sl3.errors import DataError, UsageError
+from sl3.domain import Demonstration as CoreDemonstration
 
 
 @pytest.fixture(scope="module")
@@ -25,33 +26,7 @@ def test_demonstration_view(demos) -> None:
         if sg.action == "GotoLocation":
             assert desc.startswith(("Go to the ", "Find the "))
     assert all(d.gold_segments[i] != d.gold_segments[i - 1] for i in d.gold_boundaries)
-
-
-def test_manifest_reproducible_and_disjoint(demos, tmp_path: Path) -> None:
-    a = make_manifest(demos, 0.2, seed=3)
-    b = make_manifest(demos, 0.2, seed=3)
-    c = make_manifest(demos, 0.2, seed=4)
-    assert a == b and a != c
-    parts = [set(a.annotated), set(a.unannotated), set(a.dev)]
-    assert sum(map(len, parts)) == len(demos) and not (parts[0] & parts[1] or parts[0] & parts[2] or parts[1] & parts[2])
-    by_id = {d.demo_id: d for d in demos}
-    dev_plans = {by_id[i].floor_plan for i in a.dev}
-    train_plans = {by_id[i].floor_plan for i in a.annotated + a.unannotated}
-    assert dev_plans == set(a.dev_floor_plans) and not dev_plans & train_plans
-    a.save(tmp_path / "m.json")
-    assert Manifest.load(tmp_path / "m.json") == a
-    check_manifest(a, demos)
-    with pytest.raises(DataError):
-        check_manifest(a, demos[:-1])
-
-
-@pytest.mark.parametrize("fraction", [0.01, 0.1, 0.5, 1.0])
-def test_manifest_fraction(demos, fraction: float) -> None:
-    m = make_manifest(demos, fraction, seed=0)
-    n = len(m.annotated) + len(m.unannotated)
-    assert len(m.annotated) == max(1, round(fraction * n))
-
-
-def test_manifest_bad_fraction(demos) -> None:
-    with pytest.raises(UsageError):
-        make_manifest(demos, 0.0)
+    # the core's view: episode = trajectory, group = floor plan, actions at the level of classes
+    assert isinstance(d, CoreDemonstration)
+    assert d.episode_id == d.trajectory.task_id and d.group == d.trajectory.scene.floor_plan
+    assert d.actions == tuple(action_spec(a) for a in d.trajectory.low_actions)

@@ -88,7 +88,8 @@ def _convert(args: argparse.Namespace) -> int:
 
 
 def _split(args: argparse.Namespace) -> int:
-    from sl3.alfred.demos import build_demonstrations, make_manifest
+    from sl3.alfred.demos import build_demonstrations
+    from sl3.train.manifest import make_manifest
     from sl3.cli import emit
 
     if args.split == "valid_unseen":

@@ -1,0 +1,129 @@
+"""The seeded split of a domain's training demonstrations into annotated, unannotated and dev (paper §4:
+10% of the (trajectory, annotation) pairs keep their step descriptions; the rest keep only their goal)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sl3.domain import Demonstration
+from sl3.errors import DataError, UsageError
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """A reproducible split of train demonstrations (ids only).
+
+    dev: demonstrations of a seeded set of groups (`Demonstration.group`; ALFRED: floor plans) held out of
+    training (an unseen-scene dev split, used for early stopping and model selection). Of the rest, `fraction` keep their step descriptions
+    (annotated); the others keep only their goal text (unannotated).
+    """
+
+    seed: int
+    fraction: float
+    dev_fraction: float
+    dev_groups: tuple[str, ...]
+    annotated: tuple[str, ...]
+    unannotated: tuple[str, ...]
+    dev: tuple[str, ...]
+    source_digest: str  # hash of all demo ids the manifest was made from
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "seed": self.seed,
+            "fraction": self.fraction,
+            "dev_fraction": self.dev_fraction,
+            "dev_groups": list(self.dev_groups),
+            "annotated": list(self.annotated),
+            "unannotated": list(self.unannotated),
+            "dev": list(self.dev),
+            "source_digest": self.source_digest,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Manifest:
+        return cls(
+            seed=int(d["seed"]),
+            fraction=float(d["fraction"]),
+            dev_fraction=float(d["dev_fraction"]),
+            # run directories written before the domain interface name the groups "dev_floor_plans"
+            dev_groups=tuple(d["dev_groups"] if "dev_groups" in d else d["dev_floor_plans"]),
+            annotated=tuple(d["annotated"]),
+            unannotated=tuple(d["unannotated"]),
+            dev=tuple(d["dev"]),
+            source_digest=str(d["source_digest"]),
+        )
+
+    def save(self, path: Path | str) -> None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.to_json(), indent=1))
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: Path | str) -> Manifest:
+        try:
+            return cls.from_json(json.loads(Path(path).read_text()))
+        except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise DataError(f"{path}: not a valid split manifest ({exc})") from None
+
+
+def _digest(ids: Iterable[str]) -> str:
+    h = hashlib.sha256()
+    for i in sorted(ids):
+        h.update(i.encode())
+        h.update(b"\n")
+    return h.hexdigest()[:16]
+
+
+def make_manifest(
+    demos: Sequence[Demonstration], fraction: float, seed: int = 0, dev_fraction: float = 0.1
+) -> Manifest:
+    """Seeded split: dev groups first (ALFRED: floor plans, so dev scenes are unseen in training), then the
+    annotated fraction of the remaining demonstrations.
+
+    fraction in [0.01, 1.0]; at least one annotated demonstration is always kept.
+    """
+    if not 0.01 <= fraction <= 1.0:
+        raise UsageError(f"annotated fraction must be in [0.01, 1.0], got {fraction}")
+    if not 0.0 <= dev_fraction < 1.0:
+        raise UsageError(f"dev fraction must be in [0, 1), got {dev_fraction}")
+    rng = random.Random(seed)
+    plans = sorted({d.group for d in demos}, key=lambda p: (len(p), p))
+    n_dev = round(dev_fraction * len(plans))
+    if dev_fraction > 0 and len(plans) > 1:
+        n_dev = max(1, min(n_dev, len(plans) - 1))
+    dev_plans = tuple(sorted(rng.sample(plans, n_dev)))
+    dev_set = set(dev_plans)
+    dev = [d.demo_id for d in demos if d.group in dev_set]
+    rest = [d.demo_id for d in demos if d.group not in dev_set]
+    order = sorted(rest)
+    rng.shuffle(order)
+    n_ann = max(1, round(fraction * len(order))) if order else 0
+    annotated = tuple(sorted(order[:n_ann]))
+    unannotated = tuple(sorted(order[n_ann:]))
+    return Manifest(
+        seed=seed,
+        fraction=fraction,
+        dev_fraction=dev_fraction,
+        dev_groups=dev_plans,
+        annotated=annotated,
+        unannotated=unannotated,
+        dev=tuple(sorted(dev)),
+        source_digest=_digest(d.demo_id for d in demos),
+    )
+
+
+def check_manifest(manifest: Manifest, demos: Sequence[Demonstration]) -> None:
+    """The manifest must have been made from exactly these demonstrations."""
+    if manifest.source_digest != _digest(d.demo_id for d in demos):
+        raise DataError(
+            "split manifest does not match the demonstrations loaded (different data, split or limit); "
+            "make a new manifest or load the same data"
+        )

@@ -1,0 +1,48 @@
+"""The seeded split of a domain's demonstrations: annotated / unannotated / dev (held-out groups)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sl3.alfred.demos import build_demonstrations
+from sl3.alfred.records import trajectory_from_dict
+from sl3.errors import DataError, UsageError
+from sl3.train.manifest import Manifest, check_manifest, make_manifest
+
+
+@pytest.fixture(scope="module")
+def demos(train_lines: list[str]):
+    return build_demonstrations(trajectory_from_dict(json.loads(x)) for x in train_lines)
+
+
+def test_manifest_reproducible_and_disjoint(demos, tmp_path: Path) -> None:
+    a = make_manifest(demos, 0.2, seed=3)
+    b = make_manifest(demos, 0.2, seed=3)
+    c = make_manifest(demos, 0.2, seed=4)
+    assert a == b and a != c
+    parts = [set(a.annotated), set(a.unannotated), set(a.dev)]
+    assert sum(map(len, parts)) == len(demos) and not (parts[0] & parts[1] or parts[0] & parts[2] or parts[1] & parts[2])
+    by_id = {d.demo_id: d for d in demos}
+    dev_plans = {by_id[i].group for i in a.dev}
+    train_plans = {by_id[i].group for i in a.annotated + a.unannotated}
+    assert dev_plans == set(a.dev_groups) and not dev_plans & train_plans
+    a.save(tmp_path / "m.json")
+    assert Manifest.load(tmp_path / "m.json") == a
+    check_manifest(a, demos)
+    with pytest.raises(DataError):
+        check_manifest(a, demos[:-1])
+
+
+@pytest.mark.parametrize("fraction", [0.01, 0.1, 0.5, 1.0])
+def test_manifest_fraction(demos, fraction: float) -> None:
+    m = make_manifest(demos, fraction, seed=0)
+    n = len(m.annotated) + len(m.unannotated)
+    assert len(m.annotated) == max(1, round(fraction * n))
+
+
+def test_manifest_bad_fraction(demos) -> None:
+    with pytest.raises(UsageError):
+        make_manifest(demos, 0.0)
