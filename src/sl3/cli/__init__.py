@@ -62,6 +62,9 @@ def emit(result: dict[str, Any], as_json: bool, render: Callable[[dict[str, Any]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from sl3.logs import setup_logging
+
+    setup_logging()
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

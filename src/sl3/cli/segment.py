@@ -104,7 +104,7 @@ def _segment(args: argparse.Namespace) -> int:
     if missing:
         raise UsageError(f"sl3 segment needs {' '.join(missing)} (or a subverb: show, score)")
     if args.method == "dp":
-        _dp_loader(args.run)  # raises UsageError until a trained run can be loaded
+        _dp_loader(args.run)  # a bad --run fails before any data is read
     trajectories, demos = _load_demos(args.data, args.split, args.limit)
     segs: list[Segmentation] = []
     extra: dict[str, Any] = {}
@@ -127,7 +127,7 @@ def _segment(args: argparse.Namespace) -> int:
         segs = [Segmentation(d.demo_id, len(d.actions), tuple(by_task[d.trajectory.task_id]), None, "hmm")
                 for d in demos]
         extra["config"] = cfg.to_json()
-    else:  # dp, reachable only once sl3.train provides the loader
+    else:  # dp
         segs = _dp_loader(args.run)(demos)
     count = write_segmentations(args.out, segs)
     summary = {"out": str(args.out), "method": args.method, "split": args.split, "demos": count, **extra}
@@ -138,16 +138,11 @@ def _segment(args: argparse.Namespace) -> int:
 
 
 def _dp_loader(run: str | None):
-    """The trained executor's segmenter for --method dp, from sl3.train when it provides one."""
+    """The trained executor's segmenter for --method dp."""
     if not run:
         raise UsageError("--method dp needs a trained run: pass --run RUN (a directory written by `sl3 train`)")
-    try:
-        from sl3.train import load_segmenter  # type: ignore[attr-defined]
-    except ImportError:
-        raise UsageError(
-            "--method dp needs a trained run, and sl3.train does not provide a run loader "
-            "(sl3.train.load_segmenter) yet; use `sl3 train`, which runs the DP itself"
-        ) from None
+    from sl3.evaluate.runner import load_segmenter
+
     if not Path(run).is_dir():
         raise UsageError(f"--run {run}: no such run directory")
     return load_segmenter(run)
@@ -165,7 +160,7 @@ def _demo_map(args: argparse.Namespace) -> dict:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from sl3.alfred.language import action_spec, action_text
+    from sl3.alfred.language import action_text
 
     segs = _index_file(args.file)
     if not 0 <= args.index < len(segs):
@@ -183,7 +178,7 @@ def _show(args: argparse.Namespace) -> int:
         label = s.labels[j] if s.labels is not None else "(no label)"
         out.append(f"[{j + 1}] {label}")
         for t in range(a, b):
-            out.append(f"      {t:3d}  {action_text(action_spec(d.actions[t]))}")
+            out.append(f"      {t:3d}  {action_text(d.actions[t])}")
     sys.stdout.write("\n".join(out) + "\n")
     return 0
 

@@ -20,7 +20,7 @@ def register(sub: Any) -> None:
     p.add_argument("--data", metavar="DIR", help="ALFRED data directory")
     p.add_argument("--fraction", type=float, default=None,
                    help="annotated fraction 0.01..1.0 (default 0.1; 1.0 for the seq2seq baselines, as in the paper)")
-    p.add_argument("--variant", default="sl3", choices=["sl3", "seq2seq", "seq2seq2seq"])
+    p.add_argument("--variant", default="sl3", choices=_policy_names(), help="the policy (default: sl3)")
     p.add_argument("--no-pretrain", action="store_true", help="randomly initialised backbones")
     p.add_argument("--no-latent", action="store_true", help="update only on annotated demonstrations")
     p.add_argument("--gold-alignments", action="store_true", help="segment with ALFRED's gold high_idx")
@@ -39,12 +39,20 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_train)
 
 
+def _policy_names() -> tuple[str, ...]:
+    from sl3.policies import policy_names
+
+    return policy_names()
+
+
 def config_from_args(args: argparse.Namespace):  # noqa: ANN201
     from sl3.train.config import preset_config
 
+    from sl3.policies import policy_class
+
     fraction = args.fraction
-    if fraction is None and args.variant != "sl3":
-        fraction = 1.0
+    if fraction is None:
+        fraction = policy_class(args.variant).default_fraction
     over = dict(variant=args.variant, backbone=args.backbone, iterations=args.iterations, seed=args.seed,
                 max_demos=args.max_demos, fraction=fraction, data=args.data, device=args.device,
                 max_epochs=args.epochs, q_epochs=args.epochs, controller_epochs=args.epochs, hmm_config=args.hmm, dropout=args.dropout)

@@ -1,9 +1,7 @@
 """The hierarchical agent that acts in the simulator: pi_C writes a plan step, pi_E executes it until STOP.
 
-Works for every trained variant through one interface:
-- sl3: the controller's description for the step, executed by pi_E;
-- seq2seq: no controller, the "plan" is the goal itself (one step, the whole task);
-- seq2seq2seq: the controller's whole plan, joined into one text for pi_E (one step);
+Works for every registered policy through its interface (`sl3.policies`): the policy names the description
+pi_E executes for each step (sl3: pi_C's next step; seq2seq: the goal; seq2seq2seq: pi_C's whole plan);
 - (SL)^3+planner: steps starting "Find" / "Go to" are executed by the shortest-path planner with the map
   (paper §4 "Model variants for exploration") instead of pi_E.
 """
@@ -15,7 +13,9 @@ from typing import Any, Callable, Sequence
 
 import torch
 
-from sl3.alfred.language import ActionSpec, is_navigation_description
+from sl3.alfred.language import is_navigation_description
+from sl3.domain import ActionSpec
+from sl3.policies import Policy
 
 
 @dataclass
@@ -57,22 +57,23 @@ def run_executor(executor: Any, env: Any, obs: dict[str, Any], description: str,
 
 @dataclass
 class Agent:
-    variant: str
-    controller: Any
-    executor: Any
+    """A policy acting in the simulator; with `use_planner`, "Find"/"Go to" steps go to the planner."""
+
+    policy: Policy
     use_planner: bool = False
-    max_plan_len: int = 20
+
+    @property
+    def controller(self) -> Any:
+        return self.policy.controller
+
+    @property
+    def executor(self) -> Any:
+        return self.policy.executor
 
     def first_description(self, goal: str, gold_prefix: Sequence[str]) -> str:
         """The description of the next step, the controller teacher-forced on the gold plan prefix."""
-        if self.variant == "seq2seq":
-            return goal
-        if self.variant == "seq2seq2seq":
-            from sl3.train.baselines import join_plan
-
-            return join_plan(self.controller.plan(goal, max_len=self.max_plan_len))
-        nxt = self.controller.next_descriptions([goal], [list(gold_prefix)])[0]
-        return nxt
+        return self.policy.describe(goal, gold_prefix)
 
     def is_planner_step(self, description: str) -> bool:
-        return self.use_planner and self.variant == "sl3" and is_navigation_description(description)
+        # a flat policy's one step is the whole task: there is no navigation step to hand over
+        return self.use_planner and not self.policy.flat and is_navigation_description(description)

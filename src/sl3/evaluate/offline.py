@@ -18,28 +18,27 @@ from sl3.alfred.demos import Demonstration
 from sl3.evaluate.agent import Agent
 from sl3.evaluate.metrics import plan_accuracy, subtask_match, summarise_by_type
 from sl3.segment.metrics import segmentation_metrics
-from sl3.train.examples import demo_specs
 
 
 def offline_subtasks(agent: Agent, demos: Sequence[Demonstration], store: Any) -> dict[str, Any]:
     results: list[tuple[str, bool]] = []
     ex = agent.executor
     for d in tqdm(demos, desc="offline subtasks", file=sys.stderr, unit="demo"):
-        specs = demo_specs(d)
+        specs = d.actions
         cuts = [0, *d.gold_boundaries, len(specs)]
         for k, sg in enumerate(d.trajectory.subgoals):
             a, b = cuts[k], cuts[k + 1]
             desc = agent.first_description(d.goal, d.descriptions[:k])
             # flat executors (the baselines) never stop after one subtask: score their first b - a actions
-            limit = b - a if agent.variant in ("seq2seq", "seq2seq2seq") else None
-            pred = ex.decode_segment(desc, store.segment(d.trajectory.task_id, a, b - a), max_steps=limit)
+            limit = b - a if agent.policy.flat else None
+            pred = ex.decode_segment(desc, store.segment(d.episode_id, a, b - a), max_steps=limit)
             results.append((sg.action, subtask_match(pred, specs[a:b])))
     return summarise_by_type(results)
 
 
 def plan_metrics(agent: Agent, demos: Sequence[Demonstration], batch: int = 32) -> dict[str, Any]:
-    if agent.variant == "seq2seq":
-        return {"note": "seq2seq has no controller"}
+    if agent.controller is None:
+        return {"note": f"{agent.policy.name} has no controller"}
     preds: list[list[str]] = []
     for i in tqdm(range(0, len(demos), batch), desc="plans", file=sys.stderr, unit="batch"):
         preds.extend(agent.controller.plans([d.goal for d in demos[i : i + batch]]))
@@ -52,7 +51,7 @@ def dp_segmentation(executor: Any, demos: Sequence[Demonstration], store: Any, m
     pred, gold, ns = [], [], []
     infeasible = 0
     for d in tqdm(demos, desc="segmentation DP", file=sys.stderr, unit="demo"):
-        _, b = dp_align(executor, d, d.descriptions, store.demo(d.trajectory.task_id), max_len)
+        _, b = dp_align(executor, d, d.descriptions, store.demo(d.episode_id), max_len)
         if b is None:
             infeasible += 1
             continue

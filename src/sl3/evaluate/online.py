@@ -26,6 +26,7 @@ from sl3.evaluate.agent import Agent, run_executor
 from sl3.evaluate.metrics import Rate, summarise_by_type
 
 MAX_FAILS = 10  # ALFRED's evaluation: an episode ends at its 10th refused action
+MAX_PLAN_LEN = 20  # plan steps of one end-to-end episode
 
 
 def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_steps: int = 100,
@@ -124,22 +125,17 @@ def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals
         fails = 0
         plan: list[str] = []
         done = False
-        for _ in range(agent.max_plan_len):
-            if agent.variant == "sl3":
-                desc = agent.controller.next_descriptions([goal], [plan])[0]
-                if not desc.strip():
-                    break
-            else:
-                if plan:
-                    break
-                desc = agent.first_description(goal, [])
+        for _ in range(MAX_PLAN_LEN):
+            desc = agent.policy.next_description(goal, plan)
+            if desc is None:
+                break
             plan.append(desc)
             if agent.is_planner_step(desc):
                 fails += _planner_goto(env, desc)[1]
                 obs = env._obs()
                 steps = env.steps
             else:
-                budget = min(max_subtask_steps if agent.variant == "sl3" else max_steps, max_steps - steps)
+                budget = min(max_steps if agent.policy.flat else max_subtask_steps, max_steps - steps)
                 roll, obs = run_executor(agent.executor, env, obs, desc, budget,
                                          on_step=lambda i: bool(i["goal_satisfied"]),
                                          max_fails=None if max_fails is None else max_fails - fails)

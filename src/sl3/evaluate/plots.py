@@ -55,7 +55,7 @@ def supervision_curve(supervision: dict[float, dict[str, Any]], path: Path) -> P
 
 def segmentation_figure(run_dir: Path, path: Path, data: str | None = None) -> Path | None:
     """One unannotated train demonstration: its inferred segments (colours), labels, and the gold cuts."""
-    from sl3.alfred.language import action_spec, action_text
+    from sl3.alfred.language import action_text
     from sl3.segment.io import read_segmentations
     from sl3.train.checkpoint import RunState
 
@@ -81,7 +81,7 @@ def segmentation_figure(run_dir: Path, path: Path, data: str | None = None) -> P
     task = seg.demo_id.split(":")[0]
     demo = next(d for d in build_demonstrations(t for t in res.trajectories if t.task_id == task)
                 if d.demo_id == seg.demo_id)
-    texts = [action_text(action_spec(a)) for a in demo.actions]
+    texts = [action_text(a) for a in demo.actions]
     n = len(texts)
     fig, ax = plt.subplots(figsize=(12, 2.2 + 0.12 * n))
     colors = plt.cm.tab10.colors

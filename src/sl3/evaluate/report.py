@@ -15,7 +15,9 @@ from typing import Any
 
 from sl3.evaluate import paper
 from sl3.evaluate.tables import COLUMNS, SUBTASK_HEADER, md_table, pct, subtask_row
+from sl3.policies import policy_class
 from sl3.train.checkpoint import RunState, read_metrics
+from sl3.train.config import TrainConfig
 
 
 @dataclass(frozen=True)
@@ -46,12 +48,10 @@ def variants_for(preset: str) -> list[Variant]:
 SUPERVISION_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 
-def _finished(run_dir: Path, variant: str, iterations: int) -> bool:
-    from sl3.train.sl3 import sl3_phases
+def _finished(run_dir: Path, cfg: TrainConfig) -> bool:
+    from sl3.train.run import phases
 
-    done = RunState.load(run_dir).done
-    final = "update" if variant != "sl3" else sl3_phases(iterations)[-1]
-    return final in done
+    return phases(cfg)[-1] in RunState.load(run_dir).done
 
 
 def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: int, obs_cache: Path,
@@ -61,7 +61,7 @@ def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: in
 
     cfg = preset_config(preset, data=data, seed=seed, **{**(extra or {}), **v.overrides})
     run_dir = out / "runs" / (v.key if seed == 0 else f"{v.key}-seed{seed}")
-    if (run_dir / "config.json").exists() and _finished(run_dir, cfg.variant, cfg.iterations):
+    if (run_dir / "config.json").exists() and _finished(run_dir, cfg):
         print(f"[reproduce] {v.name}: finished run found in {run_dir}", file=sys.stderr)
         return run_dir
     resume = (run_dir / "config.json").exists() and bool(RunState.load(run_dir).done)
@@ -115,7 +115,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
             key = v.key if seed == 0 else f"{v.key}-seed{seed}"
             sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
             results.setdefault(v.name, []).append(evaluate_variant(run_dir, out, key, split, data, limit, sections))
-            if v.overrides.get("variant", "sl3") == "sl3":
+            if policy_class(v.overrides.get("variant", "sl3")).segments:
                 curves.setdefault(v.name, segmentation_curve(run_dir))
     supervision: dict[float, dict[str, Any]] = {}
     if preset not in ("quick", "micro"):

@@ -7,7 +7,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import torch
 
@@ -18,9 +18,11 @@ from sl3.errors import UsageError
 from sl3.evaluate.agent import Agent
 from sl3.evaluate.online import MAX_FAILS
 from sl3.train.config import TrainConfig
-from sl3.train.observations import build_store
-from sl3.train.run import models_for
-from sl3.train.setup import load_models
+from sl3.domain.registry import make as make_domain
+from sl3.policies import policy_class
+
+if TYPE_CHECKING:
+    from sl3.segment.io import Segmentation
 
 SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
 
@@ -29,18 +31,24 @@ def cache_dir() -> Path:
     return Path(os.environ.get("SL3_CACHE", Path.home() / ".cache" / "sl3"))
 
 
-def load_agent(run_dir: Path, use_planner: bool = False) -> tuple[Agent, TrainConfig]:
+def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None) -> tuple[Agent, TrainConfig]:
+    """The run's trained policy (evaluation mode) as an agent, and the run's config. `data`: the data
+    directory of the domain (default: --data resolution)."""
     run_dir = Path(run_dir)
     cpath = run_dir / "config.json"
     if not cpath.exists():
         raise UsageError(f"--run {run_dir}: not a run directory (no config.json)")
     cfg = TrainConfig.load(cpath)
-    models = load_models(run_dir, models_for(cfg))
-    if models.executor is None or (cfg.variant != "seq2seq" and models.controller is None):
-        raise UsageError(f"--run {run_dir}: the run has not finished training (models missing)")
-    for _, m in models.items():
-        m.eval()
-    return Agent(cfg.variant, models.controller, models.executor, use_planner), cfg
+    domain = make_domain(cfg.domain, data_dir=data)
+    policy = policy_class(cfg.variant).load(run_dir, domain.language)
+    policy.require_trained(run_dir)
+    return Agent(policy.eval(), use_planner), cfg
+
+
+def observation_cache_path(split: str, demos: Sequence[Demonstration]) -> Path:
+    """Where the observations of these demonstrations' episodes are cached (keyed by their episode ids)."""
+    ids = "".join(sorted({d.episode_id for d in demos}))
+    return cache_dir() / f"obs-{split}-{hashlib.sha256(ids.encode()).hexdigest()[:12]}.npz"
 
 
 def eval_demos(data_dir: Path, split: str, limit: int | None, all_annotations: bool) -> list[Demonstration]:
@@ -72,11 +80,11 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
               all_annotations: bool, max_subtask_steps: int, max_fails: int | None,
               goto_rule: str) -> dict[str, Any]:
     data_dir = resolve_data_dir(data)
-    agent, cfg = load_agent(run_dir)
+    agent, cfg = load_agent(run_dir, data=data)
+    domain = make_domain(cfg.domain, data_dir=data)
     demos = eval_demos(data_dir, split, limit, all_annotations)
-    ids = "".join(sorted({d.trajectory.task_id for d in demos}))
-    digest = hashlib.sha256(ids.encode()).hexdigest()[:12]
-    store = build_store([d.trajectory for d in demos], data_dir, cache_dir() / f"obs-{split}-{digest}.npz")
+    store = domain.observations(demos, observation_cache_path(split, demos))
+    policy = agent.policy
     out: dict[str, Any] = {"run": str(run_dir), "variant": cfg.variant, "split": split,
                            "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
     timing: dict[str, float] = {}
@@ -93,7 +101,7 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
     if "plan" in sections:
         timed("plan", lambda: offline.plan_metrics(agent, demos))
     if "segmentation" in sections:
-        if cfg.variant == "sl3":
+        if policy.segments:
             timed("segmentation", lambda: offline.dp_segmentation(agent.executor, demos, store, cfg.max_segment_len))
         else:
             out["segmentation"] = {"note": f"{cfg.variant} does not segment"}
@@ -109,11 +117,33 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
     if "end_to_end" in sections:
         timed("end_to_end", lambda: online.end_to_end(agent, env, trajs, goals, 1000, max_subtask_steps, max_fails))
     if "end_to_end_planner" in sections:
-        if cfg.variant == "sl3":
-            planner_agent = Agent(agent.variant, agent.controller, agent.executor, use_planner=True)
+        if not policy.flat:
+            planner_agent = Agent(policy, use_planner=True)
             timed("end_to_end_planner",
                   lambda: online.end_to_end(planner_agent, env, trajs, goals, 1000, max_subtask_steps, max_fails))
         else:
             out["end_to_end_planner"] = {"note": "the planner variant applies to (SL)^3 only"}
     out["wall_s"] = timing
     return out
+
+
+def load_segmenter(run: str | Path, data: str | None = None) -> Callable[[Sequence[Demonstration]], list[Segmentation]]:
+    """`sl3 segment --method dp --run RUN`: align each demonstration to its own (gold) descriptions with the
+    run's trained executor (paper Algorithm 2)."""
+    from sl3.segment.io import Segmentation
+    from sl3.train.align import dp_align
+
+    agent, cfg = load_agent(Path(run), data=data)
+    domain = make_domain(cfg.domain, data_dir=data if data is not None else cfg.data)
+
+    def segment(demos: Sequence[Demonstration]) -> list[Segmentation]:
+        split = demos[0].trajectory.split if demos else "split"
+        store = domain.observations(demos, observation_cache_path(split, demos))
+        out = []
+        with torch.no_grad():
+            for d in demos:
+                _, b = dp_align(agent.executor, d, d.descriptions, store.demo(d.episode_id), cfg.max_segment_len)
+                out.append(Segmentation(d.demo_id, len(d.actions), b or (), tuple(d.descriptions), "dp"))
+        return out
+
+    return segment

@@ -16,13 +16,11 @@ from typing import Any
 
 from sl3.errors import UsageError
 
-VARIANTS = ("sl3", "seq2seq", "seq2seq2seq")
-
-
 @dataclass
 class TrainConfig:
     preset: str = "quick"
-    variant: str = "sl3"
+    variant: str = "sl3"  # the policy (sl3.policies registry): sl3 | seq2seq | seq2seq2seq
+    domain: str = "alfred"  # the domain (sl3.domain.registry) the run trains on
     backbone: str = "tiny"  # tiny | minilm | hf:PATH
     pretrained: bool = True  # False: --no-pretrain
     no_latent: bool = False  # update only on annotated demonstrations
@@ -61,8 +59,10 @@ class TrainConfig:
     num_threads: int | None = None
 
     def validate(self) -> None:
-        if self.variant not in VARIANTS:
-            raise UsageError(f"--variant {self.variant!r}: expected one of {', '.join(VARIANTS)}")
+        from sl3.policies import policy_names
+
+        if self.variant not in policy_names():
+            raise UsageError(f"--variant {self.variant!r}: expected one of {', '.join(policy_names())}")
         if not 0.01 <= self.fraction <= 1.0:
             raise UsageError(f"--fraction must be in [0.01, 1.0], got {self.fraction}")
         if self.iterations < 1:

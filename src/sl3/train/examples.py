@@ -10,8 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-from sl3.alfred.demos import Demonstration
-from sl3.alfred.language import ActionSpec, action_spec
+from sl3.domain import ActionSpec, Demonstration
 from sl3.segment.io import Segmentation
 
 
@@ -34,8 +33,8 @@ class SegmentExample:
 
     description: str
     actions: tuple[ActionSpec, ...]
-    task_id: str
-    start: int  # index of the segment's first action in the trajectory
+    episode_id: str  # where its observations are (Demonstration.episode_id)
+    start: int  # index of the segment's first action in the episode
 
 
 @dataclass(frozen=True)
@@ -56,15 +55,11 @@ class ProposalExample:
     description: str
 
 
-def demo_specs(d: Demonstration) -> tuple[ActionSpec, ...]:
-    return tuple(action_spec(a) for a in d.actions)
-
-
 def segment_examples(d: Demonstration, s: Segmentation) -> list[SegmentExample]:
     if s.labels is None:
         raise ValueError(f"{d.demo_id}: segmentation has no labels")
-    specs = demo_specs(d)
-    return [SegmentExample(lab, specs[a:b], d.trajectory.task_id, a) for (a, b), lab in zip(s.segments(), s.labels)]
+    specs = d.actions
+    return [SegmentExample(lab, specs[a:b], d.episode_id, a) for (a, b), lab in zip(s.segments(), s.labels)]
 
 
 def plan_example(d: Demonstration, s: Segmentation) -> PlanExample:
@@ -75,7 +70,7 @@ def plan_example(d: Demonstration, s: Segmentation) -> PlanExample:
 
 def proposal_inputs(d: Demonstration, s: Segmentation) -> list[tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None]]:
     """(goal, segment actions, next segment actions) for every segment of a demonstration."""
-    specs = demo_specs(d)
+    specs = d.actions
     spans = s.segments()
     out = []
     for i, (a, b) in enumerate(spans):

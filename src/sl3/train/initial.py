@@ -58,10 +58,10 @@ def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str)
     cfg = data.config
     hcfg = hmm_config(cfg.hmm_config, cfg.seed)
     demos = data.all_demos
-    # One fit per run, on its train demos' action sequences (each trajectory once).
+    # One fit per run, on its train demos' action sequences (each episode once).
     seen: dict[str, list[str]] = {}
     for d in data.train_demos:
-        seen.setdefault(d.trajectory.task_id, [a.action for a in d.actions])
+        seen.setdefault(d.episode_id, [a.action for a in d.actions])
     segmenter = HMMSegmenter(hcfg).fit(list(seen.values()))
     free = segmenter.segment_many([[a.action for a in d.actions] for d in demos])
     out: dict[str, Segmentation] = {}

@@ -1,31 +1,48 @@
-"""One entry point for every variant: `train(config, run_dir)` and `resume(run_dir)`."""
+"""One entry point for every policy: `train(config, run_dir, domain)` and `resume(run_dir)`.
+
+The policy (`sl3.policies`, by the config's `variant`) says which models it has and which training
+algorithm fits them: Algorithm 1 of the paper (`sl3.train.sl3`) or whole-demonstration supervision for the
+flat baselines (`sl3.train.whole_demo`).
+"""
 
 from __future__ import annotations
 
-import sys
+import logging
 import time
 from pathlib import Path
 
 import torch
 
+from sl3.domain import Domain
+from sl3.domain.registry import make as make_domain
 from sl3.errors import UsageError
+from sl3.policies import Policy, policy_class
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.config import TrainConfig
 from sl3.train.distributed import World, barrier, init_world
-from sl3.train.setup import MODEL_NAMES, build_models, load_models, prepare_data
+from sl3.train.setup import build_policy, prepare_data
+from sl3.train.sl3 import SL3Trainer
+from sl3.train.whole_demo import WholeDemoTrainer
+
+log = logging.getLogger(__name__)
+
+# A policy's `algorithm` -> the trainer that runs it.
+ALGORITHMS = {"sl3": SL3Trainer, "whole_demo": WholeDemoTrainer}
 
 
-def models_for(cfg: TrainConfig) -> tuple[str, ...]:
-    if cfg.variant == "seq2seq":
-        return ("executor",)
-    if cfg.variant == "seq2seq2seq":
-        return ("controller", "executor")
-    return MODEL_NAMES
+def phases(cfg: TrainConfig) -> list[str]:
+    """The phases of a run of this config, in order (its last one done = the run is finished)."""
+    return ALGORITHMS[policy_class(cfg.variant).algorithm].phases(cfg)
 
 
-def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, stop_after: str | None = None,
-          obs_cache: Path | None = None, world: World | None = None) -> Path:
-    """Train (or continue) the run in `run_dir`. Returns run_dir."""
+def run_domain(cfg: TrainConfig) -> Domain:
+    """The domain a run trains on, rebuilt from its config."""
+    return make_domain(cfg.domain, data_dir=cfg.data)
+
+
+def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume: bool = False,
+          stop_after: str | None = None, obs_cache: Path | None = None, world: World | None = None) -> Path:
+    """Train (or continue) the run in `run_dir` on `domain` (default: the config's). Returns run_dir."""
     cfg.validate()
     world = world or init_world(cfg.device)
     run_dir = Path(run_dir)
@@ -42,40 +59,29 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, stop_after: str
             raise UsageError(f"--resume {run_dir}: the given config differs from the run's config.json")
     elif cpath.exists() and RunState.load(run_dir).done:
         raise UsageError(f"{run_dir} already holds a run; use `sl3 train --resume {run_dir}` or another --out")
+    domain = domain or run_domain(cfg)
+    if domain.name != cfg.domain:
+        raise UsageError(f"the config names domain {cfg.domain!r} but training was given {domain.name!r}")
     if world.is_main:
         run_dir.mkdir(parents=True, exist_ok=True)
         cfg.save(cpath)
     barrier(world)
     state = RunState.load(run_dir)
-    log = MetricsLog(run_dir / "metrics.jsonl", enabled=world.is_main)
+    metrics = MetricsLog(run_dir / "metrics.jsonl", enabled=world.is_main)
     t0 = time.time()
-    data = prepare_data(cfg, run_dir, obs_cache, world)
-    which = models_for(cfg)
-    if state.done and all((run_dir / "models" / n).exists() for n in which):
-        models = load_models(run_dir, which)
+    data = prepare_data(cfg, run_dir, domain, obs_cache, world)
+    cls = policy_class(cfg.variant)
+    policy: Policy
+    if state.done and all((run_dir / "models" / n).exists() for n in cls.model_names):
+        policy = cls.load(run_dir, domain.language)
     else:
-        texts = None
-        if cfg.variant == "seq2seq":
-            texts = [d.goal for d in data.train_demos]
-        elif cfg.variant == "seq2seq2seq":
-            from sl3.train.baselines import join_plan
-
-            texts = [join_plan(d.descriptions) for d in data.train_demos if d.demo_id in data.annotated_ids]
-        models = build_models(data, which, executor_texts=texts)
-    for _, m in models.items():
+        policy = build_policy(data, cls)
+    for _, m in policy.models():
         m.to(cfg.device)
-    log.log(phase="setup", event="start", resumed=bool(state.done), done=list(state.done), world=world.size)
-    if cfg.variant == "sl3":
-        from sl3.train.sl3 import SL3Trainer
-
-        SL3Trainer(data, models, run_dir, world, log).run(state, stop_after)
-    else:
-        from sl3.train.baselines import BaselineTrainer
-
-        BaselineTrainer(data, models, run_dir, world, log).run(state, stop_after)
-    log.log(phase="end", event="done", wall_s=round(time.time() - t0, 1))
-    if world.is_main:
-        print(f"run complete: {run_dir} ({time.time() - t0:.0f} s)", file=sys.stderr)
+    metrics.log(phase="setup", event="start", resumed=bool(state.done), done=list(state.done), world=world.size)
+    ALGORITHMS[cls.algorithm](data, policy, run_dir, world, metrics).run(state, stop_after)
+    metrics.log(phase="end", event="done", wall_s=round(time.time() - t0, 1))
+    log.info("run complete: %s (%.0f s)", run_dir, time.time() - t0)
     return run_dir
 
 

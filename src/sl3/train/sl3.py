@@ -12,23 +12,22 @@ Phases, each followed by an atomic checkpoint (so `sl3 train --resume RUN` conti
 (The first segmentation comes before q's initialisation because q is fit to the annotated demos' segments.)
 Each phase reseeds every RNG from (seed, phase), so a resumed run reaches the same models as an
 uninterrupted one. Variants and ablations (paper §4) are flags of the same run: --no-latent,
---gold-alignments, --no-pretrain; the baselines seq2seq and seq2seq2seq live in `sl3.train.baselines`.
+--gold-alignments, --no-pretrain; the baselines seq2seq and seq2seq2seq train in `sl3.train.whole_demo`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import random
+import logging
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
-import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from sl3.alfred.demos import Demonstration
+from sl3.domain import Demonstration
+from sl3.policies import Policy
 from sl3.segment.io import Segmentation, read_segmentations, write_segmentations
 from sl3.segment.metrics import segmentation_metrics
 from sl3.train.align import dp_align
@@ -43,21 +42,15 @@ from sl3.train.examples import (
     segment_examples,
 )
 from sl3.train.fit import FitSettings, fit
-from sl3.train.setup import RunData, RunModels, load_models, save_models
+from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
+from sl3.train.seeding import phase_seed, seed_everything
+from sl3.train.setup import RunData, save_policy
+
+log = logging.getLogger(__name__)
 
 
 class StopAfterPhase(Exception):
     """Raised (for tests of resumption) after the checkpoint of a chosen phase."""
-
-
-def phase_seed(seed: int, phase: str) -> int:
-    return int.from_bytes(hashlib.sha256(f"{seed}/{phase}".encode()).digest()[:4], "little")
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % (2**32))
-    torch.manual_seed(seed)
 
 
 def sl3_phases(iterations: int) -> list[str]:
@@ -70,11 +63,15 @@ def sl3_phases(iterations: int) -> list[str]:
 @dataclass
 class SL3Trainer:
     data: RunData
-    models: RunModels
+    policy: Policy
     run_dir: Path
     world: World
     log: MetricsLog
     segs: dict[str, Segmentation] = field(default_factory=dict)
+
+    @staticmethod
+    def phases(cfg: Any) -> list[str]:
+        return sl3_phases(cfg.iterations)
 
     @property
     def cfg(self):  # noqa: ANN201
@@ -100,7 +97,7 @@ class SL3Trainer:
                 order = [d.demo_id for d in self.data.all_demos if d.demo_id in self.segs]
                 write_segmentations(self.seg_path(phase), (self.segs[i] for i in order))
             if wrote_models:
-                save_models(self.models, self.run_dir)
+                save_policy(self.policy, self.run_dir)
             state.done.append(phase)
             state.save(self.run_dir)
         barrier(self.world)
@@ -136,12 +133,12 @@ class SL3Trainer:
         return [x for x in pool if x.demo_id in d.annotated_ids or not self.cfg.no_latent]
 
     def align(self, demo: Demonstration, labels: Sequence[str]) -> tuple[float, tuple[int, ...] | None]:
-        return dp_align(self.models.executor, demo, labels, self.data.store.demo(demo.trajectory.task_id),
+        return dp_align(self.policy.executor, demo, labels, self.data.store.demo(demo.episode_id),
                         self.cfg.max_segment_len)
 
     def plan_candidates(self, demos: Sequence[Demonstration]) -> dict[str, list[str]]:
         """pi_C's greedy plan for each demo's goal."""
-        ctl = self.models.controller
+        ctl = self.policy.controller
         out: dict[str, list[str]] = {}
         if ctl is None or not demos:
             return out
@@ -165,7 +162,7 @@ class SL3Trainer:
         (paper eq. 1) is kept. That is still coordinate ascent on eq. 2 (a better tau and alpha are never
         rejected), and it lets the number of segments of an unannotated demo move away from the HMM's.
         """
-        ex = self.models.executor
+        ex = self.policy.executor
         assert ex is not None
         ex.eval()
         targets = self.dp_targets()
@@ -174,7 +171,7 @@ class SL3Trainer:
         cands = self.plan_candidates(unann) if self.cfg.relabel_with_plans else {}
         out: list[Segmentation] = []
         switched = 0
-        ctl = self.models.controller
+        ctl = self.policy.controller
         for demo in tqdm(mine, desc=f"{phase} DP", file=sys.stderr, disable=not self.world.is_main, unit="demo"):
             old = self.segs[demo.demo_id]
             annotated = demo.demo_id in self.data.annotated_ids
@@ -206,7 +203,7 @@ class SL3Trainer:
 
     def label(self, phase: str) -> None:
         """q's argmax description for every segment of the unannotated demos (§3 "Labeling")."""
-        q = self.models.proposal
+        q = self.policy.proposal
         assert q is not None
         q.eval()
         d = self.data
@@ -256,7 +253,7 @@ class SL3Trainer:
         dev = [x for x in d.dev_demos if x.demo_id in d.annotated_ids]
         _, _, props = self.examples(train)
         _, _, dev_props = self.examples(dev)
-        fit(self.models.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.q_init_epochs),
+        fit(self.policy.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.q_init_epochs),
             "q", self.log, self.world, phase)
 
     def update(self, phase: str, seed: int) -> None:
@@ -264,14 +261,14 @@ class SL3Trainer:
         plans, segs, props = self.examples(self.update_demos(d.train_demos))
         dplans, dsegs, dprops = self.examples(self.update_demos(d.dev_demos))
         store = d.store
-        fit(self.models.controller, controller_ll, plans, dplans,
+        fit(self.policy.controller, controller_ll, plans, dplans,
             self.fit_settings(seed + 1, self.cfg.controller_epochs), "pi_C", self.log, self.world, phase)
-        fit(self.models.executor, executor_ll(store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
+        fit(self.policy.executor, executor_ll(store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
             self.log, self.world, phase)
         if phase == f"it{self.cfg.iterations}.update" and not self.cfg.final_q_update:
             self.log.log(phase=phase, model="q", event="skipped", reason="final_q_update is off")
             return
-        fit(self.models.proposal, proposal_ll, props, dprops, self.fit_settings(seed + 3, self.cfg.q_epochs),
+        fit(self.policy.proposal, proposal_ll, props, dprops, self.fit_settings(seed + 3, self.cfg.q_epochs),
             "q", self.log, self.world, phase)
 
     def log_segmentation(self, phase: str) -> None:
@@ -290,10 +287,8 @@ class SL3Trainer:
                                      [x.gold_boundaries for x in demos], [len(x.actions) for x in demos])
             rec[name] = {k: round(v, 4) if isinstance(v, float) else v for k, v in m.items()}
         self.log.log(**rec)
-        if self.world.is_main:
-            parts = [f"{k} acc {v['accuracy']:.3f} ({v['n_demos']} demos)" for k, v in rec.items()
-                     if isinstance(v, dict)]
-            print(f"[{phase}] segmentation vs gold: " + "; ".join(parts), file=sys.stderr)
+        parts = [f"{k} acc {v['accuracy']:.3f} ({v['n_demos']} demos)" for k, v in rec.items() if isinstance(v, dict)]
+        log.info("[%s] segmentation vs gold: %s", phase, "; ".join(parts))
 
     # ------------------------------------------------------------------ driver
 
@@ -305,8 +300,7 @@ class SL3Trainer:
                 continue
             seed = phase_seed(self.cfg.seed, phase)
             seed_everything(seed)
-            if self.world.is_main:
-                print(f"== phase {phase}", file=sys.stderr)
+            log.info("== phase %s", phase)
             self.log.log(phase=phase, event="start")
             it = int(phase.split(".")[0][2:]) if phase.startswith("it") else 0
             wrote = False
@@ -326,22 +320,4 @@ class SL3Trainer:
                 raise StopAfterPhase(phase)
 
 
-def controller_ll(model: Any, batch: Sequence[Any]) -> torch.Tensor:
-    return model.log_likelihood([b.goal for b in batch], [list(b.plan) for b in batch])
-
-
-def proposal_ll(model: Any, batch: Sequence[Any]) -> torch.Tensor:
-    return model.log_likelihood([b.goal for b in batch], [list(b.segment) for b in batch],
-                                [None if b.next_segment is None else list(b.next_segment) for b in batch],
-                                [b.description for b in batch])
-
-
-def executor_ll(store: Any) -> Callable[[Any, Sequence[Any]], torch.Tensor]:
-    def fn(model: Any, batch: Sequence[Any]) -> torch.Tensor:
-        return model.log_likelihood([b.description for b in batch], [list(b.actions) for b in batch],
-                                    [store.segment(b.task_id, b.start, len(b.actions)) for b in batch])
-
-    return fn
-
-
-__all__ = ["SL3Trainer", "StopAfterPhase", "load_models", "sl3_phases"]
+__all__ = ["SL3Trainer", "StopAfterPhase", "sl3_phases"]

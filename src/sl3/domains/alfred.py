@@ -1,0 +1,111 @@
+"""ALFRED as an implementation of the domain interface (`sl3.domain.Domain`).
+
+Demonstrations come from the compact ALFRED files of a data directory (`sl3.alfred`); their per-step
+observations from replaying each expert trajectory in sl3's symbolic simulator (`sl3.sim.replay`, cached
+compactly in an .npz); the store expands to dense tensors only the rows a segment needs, so memory stays
+that of the compact cache even on all of train. The observation after a segment's last action (where
+pi_E must choose STOP) is the next segment's first observation, or the trajectory's last one at the end.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sl3.alfred.data import load_split
+from sl3.alfred.demos import Demonstration, build_demonstrations
+from sl3.alfred.paths import resolve_data_dir
+from sl3.alfred.records import Trajectory
+from sl3.domain import ObservationSpec, Observations
+from sl3.domains.alfred_language import AlfredLanguage
+from sl3.sim import observation as ob
+
+log = logging.getLogger(__name__)
+
+
+class ObservationStore:
+    """`sl3.domain.ObservationSource` over an `sl3.sim.replay.ObservationCache` (keys: task ids)."""
+
+    def __init__(self, cache: Any) -> None:
+        self.cache = cache
+
+    def __contains__(self, task_id: object) -> bool:
+        return task_id in self.cache
+
+    def __len__(self) -> int:
+        return len(self.cache)
+
+    def num_steps(self, task_id: str) -> int:
+        return self.cache.num_steps(task_id)
+
+    def rows(self, task_id: str, steps: np.ndarray) -> Observations:
+        """Observation rows at the given step indices (clamped to the trajectory's last step)."""
+        feats, mask, state = self.cache.rows(task_id, steps)
+        return Observations(torch.from_numpy(feats), torch.from_numpy(mask), torch.from_numpy(state))
+
+    def demo(self, task_id: str) -> Observations:
+        """All rows of a trajectory: obs_feats (T, K, F), obs_mask (T, K), state_feats (T, S)."""
+        return self.rows(task_id, np.arange(self.num_steps(task_id)))
+
+    def segment(self, task_id: str, start: int, n_actions: int) -> Observations:
+        """Rows start .. start + n_actions (n_actions + 1 rows, the last clamped to the trajectory's end)."""
+        return self.rows(task_id, np.arange(start, start + n_actions + 1))
+
+
+def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: Path) -> ObservationStore:
+    """Read the observation cache at `cache_path`, replaying (and adding) whatever trajectories it lacks."""
+    from sl3.sim.replay import ObservationCache, replay_all, write_observation_cache
+    from sl3.sim.scene import SceneLibrary
+
+    trajs = list(trajectories)
+    wanted = {t.task_id for t in trajs}
+    cache_path = Path(cache_path)
+    if cache_path.exists():
+        cache = ObservationCache(cache_path)
+        if all(t in cache for t in wanted):
+            return ObservationStore(cache)
+    log.info("replaying %d expert trajectories in the simulator for their observations (cached in %s) ...",
+             len(trajs), cache_path)
+    results = replay_all(trajs, SceneLibrary(data_dir), workers=2, keep_obs=True)
+    failed = [r for r in results if not r.success]
+    if failed:
+        log.warning("%d expert replays failed; their observations after the failure repeat the last one "
+                    "(first: %s)", len(failed), failed[0].failure)
+    write_observation_cache(cache_path, "train", results)
+    return ObservationStore(ObservationCache(cache_path))
+
+
+def _width(x: Any) -> int:
+    return int(x) if isinstance(x, int) else len(x)
+
+
+class AlfredDomain:
+    """`sl3.domain.Domain` for ALFRED: demonstrations of a data directory, simulator observations.
+
+    ``data_dir``: as `--data` (None: $SL3_DATA, else ../shared/data/alfred when it exists).
+    """
+
+    name = "alfred"
+
+    def __init__(self, data_dir: str | Path | None = None) -> None:
+        self._data_arg = None if data_dir is None else str(data_dir)
+        self.data_dir = resolve_data_dir(self._data_arg)
+        self.language = AlfredLanguage()
+        self.observation_spec = ObservationSpec(obs_dim=_width(ob.OBJECT_FEATURES),
+                                                state_dim=_width(ob.STATE_FEATURES))
+
+    def settings(self) -> dict[str, Any]:
+        return {"data_dir": self._data_arg}
+
+    def demonstrations(self, split: str) -> list[Demonstration]:
+        """One demonstration per (trajectory, annotation) pair of the split (`sl3.alfred.demos`)."""
+        return build_demonstrations(load_split(self.data_dir, split, verbose=False).trajectories)
+
+    def observations(self, demos: Sequence[Demonstration], cache: Path) -> ObservationStore:
+        trajs = {d.trajectory.task_id: d.trajectory for d in demos}
+        return build_store(trajs.values(), self.data_dir, cache)
