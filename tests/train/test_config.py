@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -13,27 +14,63 @@ from sl3.train.setup import subset_demos
 
 def test_presets() -> None:
     q = preset_config("quick")
-    assert (q.backbone, q.max_demos, q.iterations) == ("tiny", 2000, 2)
-    assert preset_config("default").max_demos is None
+    assert (q.model.backbone, q.data.max_demos, q.algorithm.iterations) == ("tiny", 2000, 2)
+    assert preset_config("default").data.max_demos is None
     p = preset_config("paper")
-    assert p.backbone == "minilm" and p.max_demos is None
+    assert p.model.backbone == "minilm" and p.data.max_demos is None
 
 
-@pytest.mark.parametrize("bad", [dict(fraction=0.0), dict(variant="x"), dict(iterations=0), dict(backbone="gpt")])
+def test_derived_values_are_resolved_and_visible() -> None:
+    q = preset_config("quick")
+    # every rule that once lived in code is a field of the saved config
+    assert (q.model.n_heads, q.model.d_ff, q.model.action_mode, q.optim.lr) == (4, 256, "compact", 3e-3)
+    assert (q.model.max_description_len, q.model.executor_max_steps, q.data.fraction) == (64, 100, 0.1)
+    s2s = preset_config("quick", {"algorithm.policy": "seq2seq"})
+    assert (s2s.model.max_description_len, s2s.model.executor_max_steps) == (128, 300)
+    assert (s2s.data.fraction, s2s.optim.whole_demo_batch_size) == (1.0, 8)  # the paper's baselines: 100%
+    mini = preset_config("quick", {"model.backbone": "minilm"})
+    assert (mini.model.action_mode, mini.optim.lr) == ("text", 1e-4)  # pretrained backbones (Appendix C)
+    odd = preset_config("quick", extra_args=["--model.d_model=30"])
+    assert (odd.model.n_heads, odd.model.d_ff) == (1, 120)
+    assert None not in _leaves(q.to_json()) - {q.num_threads}
+
+
+def _leaves(d: dict) -> set:
+    out = set()
+    for v in d.values():
+        out |= _leaves(v) if isinstance(v, dict) else {v} if not isinstance(v, (list, dict)) else set()
+    return out
+
+
+@pytest.mark.parametrize("bad", [{"data.fraction": 0.0}, {"algorithm.policy": "x"}, {"algorithm.iterations": 0},
+                                 {"model.backbone": "gpt"}, {"algorithm.hmm": "x"}])
 def test_bad_values(bad: dict) -> None:
     with pytest.raises(UsageError):
-        preset_config("quick", **bad)
+        preset_config("quick", bad)
+
+
+@pytest.mark.parametrize("flag", ["--model.d_model=abc", "--model.nope=1", "--optim=3"])
+def test_bad_flags_are_usage_errors(flag: str) -> None:
+    with pytest.raises(UsageError):
+        preset_config("quick", extra_args=[flag])
 
 
 def test_save_load(tmp_path: Path) -> None:
-    c = preset_config("quick", fraction=0.2, seed=3)
+    c = preset_config("quick", {"data.fraction": 0.2, "seed": 3})
     c.save(tmp_path / "c.json")
     assert TrainConfig.load(tmp_path / "c.json") == c
 
 
-def test_subset_whole_trajectories(train_lines: list[str]) -> None:
-    import json
+def test_flat_config_of_an_older_run_loads(tmp_path: Path) -> None:
+    # run directories written before the sections: a flat config.json
+    flat = {"preset": "quick", "variant": "sl3", "backbone": "tiny", "fraction": 0.1, "iterations": 2, "seed": 0,
+            "max_demos": 2000, "d_model": 64, "layers": 1, "lr": 0.003, "hmm_config": "default"}
+    (tmp_path / "c.json").write_text(json.dumps(flat))
+    c = TrainConfig.load(tmp_path / "c.json")
+    assert (c.model.d_model, c.optim.lr, c.algorithm.hmm, c.model.n_heads) == (64, 0.003, "default", 4)
 
+
+def test_subset_whole_trajectories(train_lines: list[str]) -> None:
     from sl3.alfred.demos import build_demonstrations
     from sl3.alfred.records import trajectory_from_dict
 

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from sl3.train.checkpoint import RunState, read_metrics
-from sl3.train.config import preset_config
+from sl3.train.config import epochs_overrides, preset_config
 from sl3.train.run import resume, train
 from sl3.train.sl3 import StopAfterPhase
 
@@ -26,6 +26,8 @@ def obs_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One observation cache for every micro-run of this module (replayed once)."""
     return tmp_path_factory.mktemp("obs") / "observations.npz"
 
+
+ONE_EPOCH = epochs_overrides(1)
 
 def seg_accuracy(run_dir: Path) -> dict[str, float]:
     return {r["phase"]: r["unannotated"]["accuracy"] for r in read_metrics(run_dir)
@@ -45,7 +47,7 @@ def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache:
     # A weak first segmentation (3 free states; boundaries often one action off) that Algorithm 1 must
     # improve on. (sl3's default HMM is already at 93% on train; the paper's plain one cuts at nearly every
     # action, and with the number of segments of unannotated demos fixed by it the DP cannot recover.)
-    cfg = preset_config("micro", hmm_config="kind3")
+    cfg = preset_config("micro", {"algorithm.hmm": "kind3"})
     t0 = time.time()
     run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
     wall = time.time() - t0
@@ -63,7 +65,7 @@ def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache:
 
 
 def test_resume_reaches_the_same_models(tmp_path: Path, obs_cache: Path) -> None:
-    cfg = preset_config("micro", max_epochs=1, q_epochs=1, controller_epochs=1)
+    cfg = preset_config("micro", ONE_EPOCH)
     whole = train(cfg, tmp_path / "whole", obs_cache=obs_cache)
     with pytest.raises(StopAfterPhase):
         train(cfg, tmp_path / "killed", obs_cache=obs_cache, stop_after="it1.update")
@@ -79,20 +81,21 @@ def test_resume_reaches_the_same_models(tmp_path: Path, obs_cache: Path) -> None
 
 
 @pytest.mark.parametrize("flags", [
-    dict(variant="seq2seq", fraction=1.0),
-    dict(variant="seq2seq2seq", fraction=1.0),
-    dict(no_latent=True),
-    dict(gold_alignments=True),
-    dict(pretrained=False),
+    {"algorithm.policy": "seq2seq", "data.fraction": 1.0},
+    {"algorithm.policy": "seq2seq2seq", "data.fraction": 1.0},
+    {"algorithm.no_latent": True},
+    {"algorithm.gold_alignments": True},
+    {"model.pretrained": False},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
-    cfg = preset_config("micro", max_epochs=1, q_epochs=1, controller_epochs=1, iterations=2, **flags)
+    cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
     run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
     saved = json.loads((run / "config.json").read_text())
     for k, v in flags.items():
-        assert saved[k] == v
+        section, name = k.split(".")
+        assert saved[section][name] == v
     assert (run / "models" / "executor" / "config.json").exists()
-    if flags.get("gold_alignments"):
+    if flags.get("algorithm.gold_alignments"):
         acc = seg_accuracy(run)
         assert acc and all(v == 1.0 for v in acc.values())
 
@@ -105,7 +108,7 @@ def epoch_nlls(run_dir: Path) -> list[tuple[str, str, int, float, float]]:
 def test_torchrun_two_processes_match_one(tmp_path: Path, obs_cache: Path, data_dir: Path) -> None:
     """2 ranks (gloo) reach the single-process run up to floating-point noise (dropout off: its masks are
     drawn per rank)."""
-    cfg = preset_config("micro", max_epochs=1, q_epochs=1, controller_epochs=1, iterations=1, dropout=0.0)
+    cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 1, "model.dropout": 0.0})
     single = train(cfg, tmp_path / "single", obs_cache=obs_cache)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29533",

@@ -21,12 +21,11 @@ from tests.train.toy_domain import CorridorDomain
 registry.register("toy", "tests.train.toy_domain:CorridorDomain")
 
 
-def toy_config(**over):  # noqa: ANN001, ANN201
-    values = dict(domain="toy", max_demos=None, fraction=0.2, iterations=2, max_epochs=6, q_epochs=4,
-                  q_init_epochs=10, controller_epochs=2, d_model=32, layers=1, batch_size=16, lr=3e-3,
-                  dropout=0.0, max_segment_len=12, seed=0)
-    values.update(over)
-    return preset_config("micro", **values)
+def toy_config():  # noqa: ANN201
+    return preset_config("micro", {
+        "data.domain": "toy", "data.max_demos": None, "data.fraction": 0.2, "algorithm.iterations": 2,
+        "optim.max_epochs": 6, "optim.q_epochs": 4, "optim.q_init_epochs": 10, "optim.controller_epochs": 2,
+        "model.d_model": 32, "model.layers": 1, "model.dropout": 0.0, "model.max_segment_len": 12, "seed": 0})
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +47,7 @@ def test_toy_domain_runs_algorithm_1(toy_run: Path) -> None:
     # the DP iteration segments the unannotated training demos at least as well as the HMM started
     assert seg["it2.segment"]["unannotated"]["accuracy"] >= 0.9
     cfg = json.loads((toy_run / "config.json").read_text())
-    assert cfg["domain"] == "toy"
+    assert cfg["data"]["domain"] == "toy"
 
 
 def test_toy_domain_segments_held_out_demos(toy_run: Path) -> None:

@@ -67,7 +67,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     setup_logging()
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:
+            if not getattr(args, "accepts_config_flags", False):
+                parser.error(f"unrecognized arguments: {' '.join(extra)}")
+            args.config_flags = extra
         if args.version:
             from sl3 import __version__
 

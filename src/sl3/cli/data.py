@@ -98,7 +98,7 @@ def _split(args: argparse.Namespace) -> int:
     m = make_manifest(build_demonstrations(result.trajectories), args.fraction, args.seed, args.dev_fraction)
     m.save(args.out)
     res = {"out": args.out, "annotated": len(m.annotated), "unannotated": len(m.unannotated), "dev": len(m.dev),
-           "dev_floor_plans": list(m.dev_floor_plans)}
+           "dev_floor_plans": list(m.dev_groups)}
     emit(res, args.json, lambda r: (f"wrote {r['out']}: {r['annotated']} annotated, {r['unannotated']} unannotated, "
                                      f"{r['dev']} dev ({len(r['dev_floor_plans'])} floor plans)"))
     return 0

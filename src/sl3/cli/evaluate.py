@@ -76,7 +76,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
         agent, cfg = load_agent(Path(args.run))
         if agent.controller is None:
-            raise UsageError(f"--ood needs a controller; the {cfg.variant} run has none")
+            raise UsageError(f"--ood needs a controller; the {cfg.algorithm.policy} run has none")
         res = ood_report(agent.controller)
         _write(args.out, res)
         emit(res, args.json, render_ood)
@@ -108,7 +108,7 @@ def _plan(args: argparse.Namespace) -> int:
 
     agent, cfg = load_agent(Path(args.run))
     if agent.controller is None:
-        raise UsageError(f"the {cfg.variant} run has no controller (its plan is the goal itself)")
+        raise UsageError(f"the {cfg.algorithm.policy} run has no controller (its plan is the goal itself)")
     plan = agent.controller.plan(args.goal, beam_size=args.beam)
     ok, skills = well_formed(plan)
     res = {"goal": args.goal, "plan": plan, "skills": skills, "well_formed": ok}
@@ -121,8 +121,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     from sl3.evaluate.report import reproduce
 
     out = Path(args.out or f"runs/reproduce-{args.preset}")
-    extra = {} if args.epochs is None else {"max_epochs": args.epochs, "q_epochs": args.epochs,
-                                            "controller_epochs": args.epochs}
+    from sl3.train.config import epochs_overrides
+
+    extra = epochs_overrides(args.epochs)
     res = reproduce(args.preset, out, data=args.data, split=args.split, limit=args.limit, seeds=args.seeds,
                     extra=extra)
     emit(res, args.json, lambda r: f"report: {r['report']}")

@@ -20,7 +20,7 @@ def register(sub: Any) -> None:
     p.add_argument("--data", metavar="DIR", help="ALFRED data directory")
     p.add_argument("--fraction", type=float, default=None,
                    help="annotated fraction 0.01..1.0 (default 0.1; 1.0 for the seq2seq baselines, as in the paper)")
-    p.add_argument("--variant", default="sl3", choices=_policy_names(), help="the policy (default: sl3)")
+    p.add_argument("--variant", default=None, choices=_policy_names(), help="the policy (default: sl3)")
     p.add_argument("--no-pretrain", action="store_true", help="randomly initialised backbones")
     p.add_argument("--no-latent", action="store_true", help="update only on annotated demonstrations")
     p.add_argument("--gold-alignments", action="store_true", help="segment with ALFRED's gold high_idx")
@@ -36,7 +36,9 @@ def register(sub: Any) -> None:
     p.add_argument("--dropout", type=float, default=None, help="dropout of every model (default: the preset's)")
     p.add_argument("--obs-cache", default=None, metavar="PATH", help="observation cache (.npz) to read/write")
     p.add_argument("--stop-after", default=None, metavar="PHASE", help=argparse.SUPPRESS)
-    p.set_defaults(func=_train)
+    p.epilog = ("Every field of the run's config.json can be set as --section.field=value, e.g. --model.d_model=64 "
+                "--optim.lr=1e-4 --algorithm.dp_dev=false; the flags above are aliases of such fields.")
+    p.set_defaults(func=_train, accepts_config_flags=True)
 
 
 def _policy_names() -> tuple[str, ...]:
@@ -45,27 +47,26 @@ def _policy_names() -> tuple[str, ...]:
     return policy_names()
 
 
+# The short flags are aliases of config fields (sl3.train.config); any other field is set with
+# --section.field=value (draccus), e.g. --model.d_model=64 --optim.lr=1e-4 --algorithm.dp_dev=false.
+ALIASES: dict[str, str] = {
+    "data": "data.dir", "fraction": "data.fraction", "max_demos": "data.max_demos", "variant": "algorithm.policy",
+    "iterations": "algorithm.iterations", "hmm": "algorithm.hmm", "backbone": "model.backbone",
+    "dropout": "model.dropout", "seed": "seed", "device": "device",
+}
+SWITCHES: dict[str, tuple[str, bool]] = {
+    "no_pretrain": ("model.pretrained", False), "no_latent": ("algorithm.no_latent", True),
+    "gold_alignments": ("algorithm.gold_alignments", True),
+}
+
+
 def config_from_args(args: argparse.Namespace):  # noqa: ANN201
-    from sl3.train.config import preset_config
+    from sl3.train.config import epochs_overrides, preset_config
 
-    from sl3.policies import policy_class
-
-    fraction = args.fraction
-    if fraction is None:
-        fraction = policy_class(args.variant).default_fraction
-    over = dict(variant=args.variant, backbone=args.backbone, iterations=args.iterations, seed=args.seed,
-                max_demos=args.max_demos, fraction=fraction, data=args.data, device=args.device,
-                max_epochs=args.epochs, q_epochs=args.epochs, controller_epochs=args.epochs, hmm_config=args.hmm, dropout=args.dropout)
-    if args.no_pretrain:
-        over["pretrained"] = False
-    if args.no_latent:
-        over["no_latent"] = True
-    if args.gold_alignments:
-        over["gold_alignments"] = True
-    if args.backbone and args.backbone != "tiny" and args.preset in ("quick", "default", "micro"):
-        over.setdefault("action_mode", "text")
-        over["lr"] = 1e-4
-    return preset_config(args.preset, **over)
+    over: dict[str, Any] = {field: getattr(args, dest) for dest, field in ALIASES.items()}
+    over.update({field: value for dest, (field, value) in SWITCHES.items() if getattr(args, dest)})
+    over.update(epochs_overrides(args.epochs))
+    return preset_config(args.preset, over, extra_args=list(getattr(args, "config_flags", None) or []))
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -75,6 +76,8 @@ def _train(args: argparse.Namespace) -> int:
     cache = Path(args.obs_cache) if args.obs_cache else None
     try:
         if args.resume:
+            if getattr(args, "config_flags", None):
+                raise UsageError(f"--resume continues a run with its own config.json; drop {args.config_flags[0]}")
             resume(Path(args.resume), stop_after=args.stop_after, obs_cache=cache)
         else:
             if not args.out:

@@ -77,7 +77,7 @@ def segmentation_figure(run_dir: Path, path: Path, data: str | None = None) -> P
     from sl3.alfred.paths import resolve_data_dir
 
     cfg = json.loads((Path(run_dir) / "config.json").read_text())
-    res = load_split(resolve_data_dir(data or cfg.get("data")), "train")
+    res = load_split(resolve_data_dir(data or cfg.get("data", {}).get("dir") if isinstance(cfg.get("data"), dict) else cfg.get("data")), "train")
     task = seg.demo_id.split(":")[0]
     demo = next(d for d in build_demonstrations(t for t in res.trajectories if t.task_id == task)
                 if d.demo_id == seg.demo_id)

@@ -30,17 +30,18 @@ class Variant:
 
 def variants_for(preset: str) -> list[Variant]:
     base = [
-        Variant("(SL)^3 (10%)", "sl3-10", {"fraction": 0.1}, "(SL)^3 (10%)"),
-        Variant("seq2seq", "seq2seq", {"variant": "seq2seq", "fraction": 1.0}, "seq2seq"),
-        Variant("seq2seq2seq", "seq2seq2seq", {"variant": "seq2seq2seq", "fraction": 1.0}, "seq2seq2seq"),
+        Variant("(SL)^3 (10%)", "sl3-10", {"data.fraction": 0.1}, "(SL)^3 (10%)"),
+        Variant("seq2seq", "seq2seq", {"algorithm.policy": "seq2seq", "data.fraction": 1.0}, "seq2seq"),
+        Variant("seq2seq2seq", "seq2seq2seq", {"algorithm.policy": "seq2seq2seq", "data.fraction": 1.0},
+                "seq2seq2seq"),
     ]
     if preset in ("quick", "micro"):
         return base
     return base + [
-        Variant("(SL)^3 (100%)", "sl3-100", {"fraction": 1.0}, "(SL)^3 (100%)"),
-        Variant("no-pretrain", "no-pretrain", {"fraction": 0.1, "pretrained": False}, "no-pretrain"),
-        Variant("no-latent", "no-latent", {"fraction": 0.1, "no_latent": True}, "no-latent"),
-        Variant("(SL)^3 (ground-truth alignments)", "gold", {"fraction": 0.1, "gold_alignments": True},
+        Variant("(SL)^3 (100%)", "sl3-100", {"data.fraction": 1.0}, "(SL)^3 (100%)"),
+        Variant("no-pretrain", "no-pretrain", {"data.fraction": 0.1, "model.pretrained": False}, "no-pretrain"),
+        Variant("no-latent", "no-latent", {"data.fraction": 0.1, "algorithm.no_latent": True}, "no-latent"),
+        Variant("(SL)^3 (ground-truth alignments)", "gold", {"data.fraction": 0.1, "algorithm.gold_alignments": True},
                 "(SL)^3 (ground-truth alignments)"),
     ]
 
@@ -59,7 +60,7 @@ def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: in
     from sl3.train.config import preset_config
     from sl3.train.run import train
 
-    cfg = preset_config(preset, data=data, seed=seed, **{**(extra or {}), **v.overrides})
+    cfg = preset_config(preset, {"data.dir": data, "seed": seed, **(extra or {}), **v.overrides})
     run_dir = out / "runs" / (v.key if seed == 0 else f"{v.key}-seed{seed}")
     if (run_dir / "config.json").exists() and _finished(run_dir, cfg):
         print(f"[reproduce] {v.name}: finished run found in {run_dir}", file=sys.stderr)
@@ -115,12 +116,12 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
             key = v.key if seed == 0 else f"{v.key}-seed{seed}"
             sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
             results.setdefault(v.name, []).append(evaluate_variant(run_dir, out, key, split, data, limit, sections))
-            if policy_class(v.overrides.get("variant", "sl3")).segments:
+            if policy_class(v.overrides.get("algorithm.policy", "sl3")).segments:
                 curves.setdefault(v.name, segmentation_curve(run_dir))
     supervision: dict[float, dict[str, Any]] = {}
     if preset not in ("quick", "micro"):
         for f in SUPERVISION_FRACTIONS:
-            v = Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"fraction": f})
+            v = Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"data.fraction": f})
             run_dir = train_variant(preset, v, out, data, 0, obs_cache, extra)
             supervision[f] = evaluate_variant(run_dir, out, v.key, split, data, limit, ("offline",))["offline"]
     wall = time.time() - t0

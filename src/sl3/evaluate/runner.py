@@ -39,8 +39,8 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
     if not cpath.exists():
         raise UsageError(f"--run {run_dir}: not a run directory (no config.json)")
     cfg = TrainConfig.load(cpath)
-    domain = make_domain(cfg.domain, data_dir=data)
-    policy = policy_class(cfg.variant).load(run_dir, domain.language)
+    domain = make_domain(cfg.data.domain, data_dir=data)
+    policy = policy_class(cfg.algorithm.policy).load(run_dir, domain.language)
     policy.require_trained(run_dir)
     return Agent(policy.eval(), use_planner), cfg
 
@@ -81,11 +81,11 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
               goto_rule: str) -> dict[str, Any]:
     data_dir = resolve_data_dir(data)
     agent, cfg = load_agent(run_dir, data=data)
-    domain = make_domain(cfg.domain, data_dir=data)
+    domain = make_domain(cfg.data.domain, data_dir=data)
     demos = eval_demos(data_dir, split, limit, all_annotations)
     store = domain.observations(demos, observation_cache_path(split, demos))
     policy = agent.policy
-    out: dict[str, Any] = {"run": str(run_dir), "variant": cfg.variant, "split": split,
+    out: dict[str, Any] = {"run": str(run_dir), "variant": cfg.algorithm.policy, "split": split,
                            "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
     timing: dict[str, float] = {}
     from sl3.evaluate import offline, online
@@ -102,9 +102,9 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
         timed("plan", lambda: offline.plan_metrics(agent, demos))
     if "segmentation" in sections:
         if policy.segments:
-            timed("segmentation", lambda: offline.dp_segmentation(agent.executor, demos, store, cfg.max_segment_len))
+            timed("segmentation", lambda: offline.dp_segmentation(agent.executor, demos, store, cfg.model.max_segment_len))
         else:
-            out["segmentation"] = {"note": f"{cfg.variant} does not segment"}
+            out["segmentation"] = {"note": f"{cfg.algorithm.policy} does not segment"}
     env = None
     if any(s in sections for s in ("online", "end_to_end", "end_to_end_planner")):
         from sl3.sim.world import AlfredEnv
@@ -134,7 +134,7 @@ def load_segmenter(run: str | Path, data: str | None = None) -> Callable[[Sequen
     from sl3.train.align import dp_align
 
     agent, cfg = load_agent(Path(run), data=data)
-    domain = make_domain(cfg.domain, data_dir=data if data is not None else cfg.data)
+    domain = make_domain(cfg.data.domain, data_dir=data if data is not None else cfg.data.dir)
 
     def segment(demos: Sequence[Demonstration]) -> list[Segmentation]:
         split = demos[0].trajectory.split if demos else "split"
@@ -142,7 +142,7 @@ def load_segmenter(run: str | Path, data: str | None = None) -> Callable[[Sequen
         out = []
         with torch.no_grad():
             for d in demos:
-                _, b = dp_align(agent.executor, d, d.descriptions, store.demo(d.episode_id), cfg.max_segment_len)
+                _, b = dp_align(agent.executor, d, d.descriptions, store.demo(d.episode_id), cfg.model.max_segment_len)
                 out.append(Segmentation(d.demo_id, len(d.actions), b or (), tuple(d.descriptions), "dp"))
         return out
 

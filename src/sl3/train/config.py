@@ -1,50 +1,79 @@
-"""Training configuration: one dataclass, three presets, saved resolved as JSON in the run directory.
+"""Training configuration: nested sections, presets, every derived value resolved and saved.
 
-Presets (issue 6):
+A run's `config.json` is the whole, resolved `TrainConfig`: nothing about a run is decided by a rule that
+file does not show. Sections:
+
+- `model`: sizes of pi_C, pi_E and q (paper §4 "Modeling details", Appendix C);
+- `optim`: AdamW and the epochs of each update phase (paper Appendix C);
+- `algorithm`: the policy (`sl3.policies`) and Algorithm 1's knobs and ablations (paper §3, §4);
+- `data`: the domain, its data directory, the annotated fraction and the subset.
+
+Fields left None are derived by `resolve` (the rule beside each field) before the config is saved.
+Flags are parsed from these dataclasses by draccus (lerobot's configuration library: nested dataclasses,
+`--section.field=value`, JSON/YAML files as defaults); the familiar short flags (`--fraction`, `--epochs`,
+...) are aliases of fields, in one table in `sl3.cli.train`.
+
+Presets (`--preset`):
 - `quick`: tiny backbone, a 2,000-demonstration subset of train, 2 iterations (under 15 min on 2 CPU cores);
 - `default`: tiny backbone, all of train;
-- `paper`: minilm backbone (the stand-in for the paper's T5-small), all of train.
+- `paper`: minilm backbone (the stand-in for the paper's T5-small), all of train;
+- `micro`: about 50 demonstrations, for tests and smoke checks.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-from dataclasses import dataclass
+import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import draccus
+
 from sl3.errors import UsageError
 
+ACTION_MODES = ("compact", "text")
+HMM_CONFIGS = ("default", "paper", "kind3")
+
+
 @dataclass
-class TrainConfig:
-    preset: str = "quick"
-    variant: str = "sl3"  # the policy (sl3.policies registry): sl3 | seq2seq | seq2seq2seq
-    domain: str = "alfred"  # the domain (sl3.domain.registry) the run trains on
+class ModelConfig:
     backbone: str = "tiny"  # tiny | minilm | hf:PATH
-    pretrained: bool = True  # False: --no-pretrain
-    no_latent: bool = False  # update only on annotated demonstrations
-    gold_alignments: bool = False  # segment with ALFRED's high_idx instead of HMM / DP
-    fraction: float = 0.1  # annotated fraction of the (trajectory, annotation) pairs
-    dev_fraction: float = 0.1  # fraction of floor plans held out of train for early stopping
-    iterations: int = 2  # T of Algorithm 1
-    seed: int = 0
-    max_demos: int | None = 2000  # subset of train demonstrations (whole trajectories), None = all
-    data: str | None = None  # data directory (None: --data / $SL3_DATA / default)
-    # optimisation (paper Appendix C: AdamW, weight decay 0.01, eps 1e-8; lr 1e-4 for pretrained backbones)
-    lr: float = 1e-3
+    pretrained: bool = True  # False: the no-pretrain ablation (same architecture, random init)
+    d_model: int = 128
+    layers: int = 2  # encoder and decoder layers of the tiny backbone
+    n_heads: int | None = None  # None: 4 when d_model is a multiple of 4, else 1
+    d_ff: int | None = None  # None: 4 * d_model
+    dropout: float = 0.1
+    action_mode: str | None = None  # compact | text; None: compact for tiny, text for pretrained backbones
+    max_segment_len: int = 40  # L of the alignment DP
+    max_description_len: int | None = None  # pi_E's description tokens; None: the policy's (sl3 64, flat 128)
+    executor_max_steps: int | None = None  # pi_E's decoding budget; None: the policy's (sl3 100, flat 300)
+
+
+@dataclass
+class OptimConfig:
+    lr: float | None = None  # None: tiny_lr for the tiny backbone, pretrained_lr for the others
+    tiny_lr: float = 1e-3
+    pretrained_lr: float = 1e-4  # paper Appendix C
     weight_decay: float = 0.01
     batch_size: int = 32
-    max_epochs: int = 8
+    whole_demo_batch_size: int | None = None  # flat baselines; None: max(4, batch_size // the policy's divisor)
+    max_epochs: int = 8  # pi_E's epochs in every update phase
     patience: int = 2  # early stopping on the dev split's loss
     q_epochs: int = 8
     q_init_epochs: int = 20  # q's initialisation on the annotated demos (cheap, and every label depends on it)
     controller_epochs: int = 8
-    # model sizes and the segmentation DP
-    d_model: int = 128
-    layers: int = 2
-    action_mode: str = "compact"  # compact | text
-    max_segment_len: int = 40  # L of the DP
+
+
+@dataclass
+class AlgorithmConfig:
+    policy: str = "sl3"  # sl3.policies registry: sl3 | seq2seq | seq2seq2seq
+    iterations: int = 2  # T of Algorithm 1
+    no_latent: bool = False  # update only on annotated demonstrations
+    gold_alignments: bool = False  # segment with the domain's gold segments instead of HMM / DP
+    hmm: str = "default"  # first segmentation: default | paper | kind3 (sl3.train.initial)
     # at t > 1 also align unannotated demos to pi_C's plan for their goal, keep the likelier (sl3.train.sl3).
     # Off by default: measured on the quick preset it lowered the unannotated segmentation accuracy (the
     # joint likelihood favours plans with fewer steps), see docs/training.md.
@@ -53,37 +82,59 @@ class TrainConfig:
     dp_dev: bool = True
     # q's fit in the last iteration changes no label of this run (none follows); False saves its time
     final_q_update: bool = True
-    hmm_config: str = "default"
-    dropout: float = 0.1
+
+
+@dataclass
+class DataConfig:
+    domain: str = "alfred"  # sl3.domain.registry
+    dir: str | None = None  # data directory (None: --data / $SL3_DATA / default)
+    fraction: float | None = None  # annotated fraction; None: the policy's (0.1; 1.0 for the baselines, as the paper)
+    dev_fraction: float = 0.1  # fraction of groups (ALFRED: floor plans) held out of train for early stopping
+    max_demos: int | None = 2000  # subset of train demonstrations (whole episodes), None = all
+
+
+@dataclass
+class TrainConfig:
+    preset: str = "quick"
+    seed: int = 0
     device: str = "cpu"
     num_threads: int | None = None
+    model: ModelConfig = field(default_factory=ModelConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
+    data: DataConfig = field(default_factory=DataConfig)
 
     def validate(self) -> None:
         from sl3.policies import policy_names
 
-        if self.variant not in policy_names():
-            raise UsageError(f"--variant {self.variant!r}: expected one of {', '.join(policy_names())}")
-        if not 0.01 <= self.fraction <= 1.0:
-            raise UsageError(f"--fraction must be in [0.01, 1.0], got {self.fraction}")
-        if self.iterations < 1:
-            raise UsageError(f"--iterations must be >= 1, got {self.iterations}")
-        if not (self.backbone in ("tiny", "minilm") or self.backbone.startswith("hf:")):
-            raise UsageError(f"--backbone {self.backbone!r}: expected tiny, minilm or hf:PATH")
-        if self.action_mode not in ("compact", "text"):
-            raise UsageError(f"action_mode {self.action_mode!r}: expected compact or text")
-        if self.max_demos is not None and self.max_demos < 10:
-            raise UsageError(f"max_demos must be >= 10, got {self.max_demos}")
+        a, d, m = self.algorithm, self.data, self.model
+        if a.policy not in policy_names():
+            raise UsageError(f"--variant {a.policy!r}: expected one of {', '.join(policy_names())}")
+        if d.fraction is not None and not 0.01 <= d.fraction <= 1.0:
+            raise UsageError(f"--fraction must be in [0.01, 1.0], got {d.fraction}")
+        if a.iterations < 1:
+            raise UsageError(f"--iterations must be >= 1, got {a.iterations}")
+        if not (m.backbone in ("tiny", "minilm") or m.backbone.startswith("hf:")):
+            raise UsageError(f"--backbone {m.backbone!r}: expected tiny, minilm or hf:PATH")
+        if m.action_mode is not None and m.action_mode not in ACTION_MODES:
+            raise UsageError(f"model.action_mode {m.action_mode!r}: expected compact or text")
+        if d.max_demos is not None and d.max_demos < 10:
+            raise UsageError(f"max_demos must be >= 10, got {d.max_demos}")
+        if a.hmm not in HMM_CONFIGS:
+            raise UsageError(f"--hmm {a.hmm!r}: expected one of {', '.join(HMM_CONFIGS)}")
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "TrainConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise UsageError(f"unknown training config keys {sorted(unknown)}")
-        return cls(**d)
+        if "variant" in d:  # a run directory written before the sections existed
+            d = _from_flat(d)
+        try:
+            cfg = draccus.decode(cls, d)
+        except Exception as exc:  # noqa: BLE001 - draccus raises several kinds; one clear line
+            raise UsageError(f"not a valid training config ({exc})") from None
+        return resolve(cfg)
 
     def save(self, path: Path) -> None:
         tmp = path.with_suffix(".tmp")
@@ -93,30 +144,120 @@ class TrainConfig:
     @classmethod
     def load(cls, path: Path) -> "TrainConfig":
         try:
-            return cls.from_json(json.loads(Path(path).read_text()))
+            data = json.loads(Path(path).read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise UsageError(f"{path}: cannot read the run's config ({exc})") from None
+        try:
+            return cls.from_json(data)
+        except UsageError as exc:
+            raise UsageError(f"{path}: {exc}") from None
 
 
+def resolve(cfg: TrainConfig) -> TrainConfig:
+    """Every None field replaced by its derived value (the rules beside the fields), validated."""
+    from sl3.policies import policy_class
+
+    cfg.validate()
+    pol = policy_class(cfg.algorithm.policy)
+    m, o, d = cfg.model, cfg.optim, cfg.data
+    pretrained_kind = m.backbone != "tiny"
+    if m.n_heads is None:
+        m.n_heads = 4 if m.d_model % 4 == 0 else 1
+    if m.d_ff is None:
+        m.d_ff = 4 * m.d_model
+    if m.action_mode is None:
+        m.action_mode = "text" if pretrained_kind else "compact"
+    if m.max_description_len is None:
+        m.max_description_len = pol.executor_limits.max_description_len
+    if m.executor_max_steps is None:
+        m.executor_max_steps = pol.executor_limits.max_steps
+    if o.lr is None:
+        o.lr = o.pretrained_lr if pretrained_kind else o.tiny_lr
+    if o.whole_demo_batch_size is None:
+        o.whole_demo_batch_size = max(4, o.batch_size // pol.batch_divisor)
+    if d.fraction is None:
+        d.fraction = pol.default_fraction
+    cfg.validate()
+    return cfg
+
+
+# Presets: nested overrides of the defaults. One line on the command line (`--preset quick`).
 PRESETS: dict[str, dict[str, Any]] = {
-    "quick": dict(preset="quick", backbone="tiny", max_demos=2000, iterations=2, max_epochs=3, q_epochs=1,
-                  controller_epochs=8, d_model=64, layers=1, batch_size=32, final_q_update=False, lr=3e-3,
-                  dp_dev=False),
-    "default": dict(preset="default", backbone="tiny", max_demos=None, iterations=3, max_epochs=10,
-                    q_epochs=8, controller_epochs=8),
-    "paper": dict(preset="paper", backbone="minilm", max_demos=None, iterations=3, lr=1e-4, max_epochs=10,
-                  q_epochs=8, controller_epochs=8, action_mode="text", batch_size=16),
-    # a micro-run for tests and smoke checks: about 60 demonstrations
-    "micro": dict(preset="micro", backbone="tiny", max_demos=48, iterations=2, max_epochs=3, q_epochs=3,
-                  controller_epochs=3, q_init_epochs=6, d_model=32, layers=1, batch_size=16, fraction=0.3, patience=3, lr=3e-3),
+    "quick": {"model": {"d_model": 64, "layers": 1},
+              "optim": {"tiny_lr": 3e-3, "batch_size": 32, "max_epochs": 3, "q_epochs": 1, "controller_epochs": 8},
+              "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False},
+              "data": {"max_demos": 2000}},
+    "default": {"optim": {"max_epochs": 10, "q_epochs": 8, "controller_epochs": 8},
+                "algorithm": {"iterations": 3}, "data": {"max_demos": None}},
+    "paper": {"model": {"backbone": "minilm"},
+              "optim": {"batch_size": 16, "max_epochs": 10, "q_epochs": 8, "controller_epochs": 8},
+              "algorithm": {"iterations": 3}, "data": {"max_demos": None}},
+    "micro": {"model": {"d_model": 32, "layers": 1},
+              "optim": {"tiny_lr": 3e-3, "batch_size": 16, "max_epochs": 3, "q_epochs": 3, "controller_epochs": 3,
+                        "q_init_epochs": 6, "patience": 3},
+              "algorithm": {"iterations": 2}, "data": {"max_demos": 48, "fraction": 0.3}},
 }
 
 
-def preset_config(name: str, **overrides: Any) -> TrainConfig:
-    if name not in PRESETS:
-        raise UsageError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
-    values = dict(PRESETS[name])
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    cfg = TrainConfig(**values)
-    cfg.validate()
-    return cfg
+def parse_config(preset: str, args: list[str]) -> TrainConfig:
+    """The preset's config with `--section.field=value` overrides applied (draccus), resolved."""
+    if preset not in PRESETS:
+        raise UsageError(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    base = {"preset": preset, **PRESETS[preset]}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{preset}.json"
+        path.write_text(json.dumps(base))
+        try:
+            cfg = draccus.parse(TrainConfig, config_path=path, args=args, exit_on_error=False)
+        except draccus.utils.DraccusException as exc:
+            raise UsageError(f"sl3 train: {exc}") from None
+    return resolve(cfg)
+
+
+def preset_config(name: str, overrides: dict[str, Any] | None = None,
+                  extra_args: list[str] | None = None) -> TrainConfig:
+    """The preset `name` with `overrides` ({"section.field": value}, None values ignored) and then
+    `extra_args` (`--section.field=value` flags) applied, resolved."""
+    args = [f"--{k}={_flag_value(v)}" for k, v in (overrides or {}).items() if v is not None]
+    return parse_config(name, args + list(extra_args or []))
+
+
+def epochs_overrides(epochs: int | None) -> dict[str, Any]:
+    """`--epochs N`: the max epochs of every model in every update phase (pi_E, q, pi_C)."""
+    if epochs is None:
+        return {}
+    return {"optim.max_epochs": epochs, "optim.q_epochs": epochs, "optim.controller_epochs": epochs}
+
+
+def _flag_value(v: Any) -> str:
+    return json.dumps(v) if isinstance(v, bool) else str(v)
+
+
+# The flat keys of configs written before the sections existed, and where they live now.
+FLAT_KEYS: dict[str, str] = {
+    "variant": "algorithm.policy", "domain": "data.domain", "data": "data.dir", "fraction": "data.fraction",
+    "dev_fraction": "data.dev_fraction", "max_demos": "data.max_demos", "backbone": "model.backbone",
+    "pretrained": "model.pretrained", "d_model": "model.d_model", "layers": "model.layers",
+    "dropout": "model.dropout", "action_mode": "model.action_mode", "max_segment_len": "model.max_segment_len",
+    "lr": "optim.lr", "weight_decay": "optim.weight_decay", "batch_size": "optim.batch_size",
+    "max_epochs": "optim.max_epochs", "patience": "optim.patience", "q_epochs": "optim.q_epochs",
+    "q_init_epochs": "optim.q_init_epochs", "controller_epochs": "optim.controller_epochs",
+    "iterations": "algorithm.iterations", "no_latent": "algorithm.no_latent",
+    "gold_alignments": "algorithm.gold_alignments", "hmm_config": "algorithm.hmm",
+    "relabel_with_plans": "algorithm.relabel_with_plans", "dp_dev": "algorithm.dp_dev",
+    "final_q_update": "algorithm.final_q_update",
+    "preset": "preset", "seed": "seed", "device": "device", "num_threads": "num_threads",
+}
+
+
+def _from_flat(flat: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        if key not in FLAT_KEYS:
+            raise UsageError(f"unknown training config key {key!r}")
+        *sections, name = FLAT_KEYS[key].split(".")
+        node = out
+        for s in sections:
+            node = node.setdefault(s, {})
+        node[name] = value
+    return out

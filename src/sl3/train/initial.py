@@ -17,6 +17,7 @@ from sl3.errors import UsageError
 from sl3.segment.hmm import PAPER, HMMConfig, HMMSegmenter
 from sl3.segment.io import Segmentation
 from sl3.train.checkpoint import MetricsLog
+from sl3.train.config import HMM_CONFIGS
 from sl3.train.distributed import World
 from sl3.train.setup import RunData
 
@@ -37,9 +38,6 @@ def adjust_to_count(boundaries: Sequence[int], n: int, k: int) -> list[int]:
     return cuts[1:-1]
 
 
-HMM_CONFIGS = ("default", "paper", "kind3")
-
-
 def hmm_config(name: str, seed: int) -> HMMConfig:
     """'default': sl3's tuned HMM (docs/segmentation.md, 93% on train); 'paper': the paper's plain 3-state
     HMM over the 12 action symbols with a boundary at every change of state (Appendix B); 'kind3': 3 free
@@ -56,7 +54,7 @@ def hmm_config(name: str, seed: int) -> HMMConfig:
 
 def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str) -> dict[str, Segmentation]:
     cfg = data.config
-    hcfg = hmm_config(cfg.hmm_config, cfg.seed)
+    hcfg = hmm_config(cfg.algorithm.hmm, cfg.seed)
     demos = data.all_demos
     # One fit per run, on its train demos' action sequences (each episode once).
     seen: dict[str, list[str]] = {}

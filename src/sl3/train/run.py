@@ -32,12 +32,12 @@ ALGORITHMS = {"sl3": SL3Trainer, "whole_demo": WholeDemoTrainer}
 
 def phases(cfg: TrainConfig) -> list[str]:
     """The phases of a run of this config, in order (its last one done = the run is finished)."""
-    return ALGORITHMS[policy_class(cfg.variant).algorithm].phases(cfg)
+    return ALGORITHMS[policy_class(cfg.algorithm.policy).algorithm].phases(cfg)
 
 
 def run_domain(cfg: TrainConfig) -> Domain:
     """The domain a run trains on, rebuilt from its config."""
-    return make_domain(cfg.domain, data_dir=cfg.data)
+    return make_domain(cfg.data.domain, data_dir=cfg.data.dir)
 
 
 def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume: bool = False,
@@ -60,8 +60,8 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
     elif cpath.exists() and RunState.load(run_dir).done:
         raise UsageError(f"{run_dir} already holds a run; use `sl3 train --resume {run_dir}` or another --out")
     domain = domain or run_domain(cfg)
-    if domain.name != cfg.domain:
-        raise UsageError(f"the config names domain {cfg.domain!r} but training was given {domain.name!r}")
+    if domain.name != cfg.data.domain:
+        raise UsageError(f"the config names domain {cfg.data.domain!r} but training was given {domain.name!r}")
     if world.is_main:
         run_dir.mkdir(parents=True, exist_ok=True)
         cfg.save(cpath)
@@ -70,7 +70,7 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
     metrics = MetricsLog(run_dir / "metrics.jsonl", enabled=world.is_main)
     t0 = time.time()
     data = prepare_data(cfg, run_dir, domain, obs_cache, world)
-    cls = policy_class(cfg.variant)
+    cls = policy_class(cfg.algorithm.policy)
     policy: Policy
     if state.done and all((run_dir / "models" / n).exists() for n in cls.model_names):
         policy = cls.load(run_dir, domain.language)

@@ -59,10 +59,10 @@ def prepare_data(cfg: TrainConfig, run_dir: Path, domain: Domain, obs_cache: Pat
     from sl3.train.distributed import World, barrier
 
     world = world or World()
-    demos = subset_demos(domain.demonstrations("train"), cfg.max_demos, cfg.seed)
+    demos = subset_demos(domain.demonstrations("train"), cfg.data.max_demos, cfg.seed)
     mpath = run_dir / "manifest.json"
     if world.is_main and not mpath.exists():
-        make_manifest(demos, cfg.fraction, cfg.seed, cfg.dev_fraction).save(mpath)
+        make_manifest(demos, cfg.data.fraction, cfg.seed, cfg.data.dev_fraction).save(mpath)
     barrier(world)
     manifest = Manifest.load(mpath)
     check_manifest(manifest, demos)
@@ -74,7 +74,7 @@ def prepare_data(cfg: TrainConfig, run_dir: Path, domain: Domain, obs_cache: Pat
     # kind of data as training and no extra annotation is spent.
     dev_order = sorted(i for i in manifest.dev)
     random.Random(cfg.seed + 1).shuffle(dev_order)
-    dev_ann = set(dev_order[: max(1, round(cfg.fraction * len(dev_order)))]) if dev_order else set()
+    dev_ann = set(dev_order[: max(1, round(cfg.data.fraction * len(dev_order)))]) if dev_order else set()
     annotated = frozenset(manifest.annotated) | frozenset(dev_ann)
     cache = obs_cache or run_dir / "observations.npz"
     if world.is_main:
@@ -89,9 +89,9 @@ def prepare_data(cfg: TrainConfig, run_dir: Path, domain: Domain, obs_cache: Pat
 def backbone_config(cfg: TrainConfig):  # noqa: ANN201
     from sl3.models.config import BackboneConfig
 
-    return BackboneConfig(kind=cfg.backbone, pretrained=cfg.pretrained, d_model=cfg.d_model,
-                          n_heads=4 if cfg.d_model % 4 == 0 else 1, n_encoder_layers=cfg.layers,
-                          n_decoder_layers=cfg.layers, d_ff=4 * cfg.d_model, dropout=cfg.dropout)
+    m = cfg.model
+    return BackboneConfig(kind=m.backbone, pretrained=m.pretrained, d_model=m.d_model, n_heads=m.n_heads,
+                          n_encoder_layers=m.layers, n_decoder_layers=m.layers, d_ff=m.d_ff, dropout=m.dropout)
 
 
 def build_policy(data: RunData, policy_cls: type[Policy]) -> Policy:
@@ -117,10 +117,10 @@ def build_policy(data: RunData, policy_cls: type[Policy]) -> Policy:
         models["controller"] = Controller(ControllerConfig(backbone=bb), texts=goals + descs)
     if "executor" in which:
         spec = data.domain.observation_spec
-        limits = policy_cls.executor_limits
-        ecfg = ExecutorConfig(backbone=bb, action_mode=cfg.action_mode, obs_dim=spec.obs_dim,
-                              state_dim=spec.state_dim, max_segment_len=cfg.max_segment_len,
-                              max_description_len=limits.max_description_len, max_steps=limits.max_steps)
+        m = cfg.model
+        ecfg = ExecutorConfig(backbone=bb, action_mode=m.action_mode, obs_dim=spec.obs_dim,
+                              state_dim=spec.state_dim, max_segment_len=m.max_segment_len,
+                              max_description_len=m.max_description_len, max_steps=m.executor_max_steps)
         texts = policy_cls().executor_texts(demos, data.annotated_ids)
         models["executor"] = Executor(ecfg, texts=texts if texts is not None else descs, specs=specs,
                                       language=language)

@@ -71,7 +71,7 @@ class SL3Trainer:
 
     @staticmethod
     def phases(cfg: Any) -> list[str]:
-        return sl3_phases(cfg.iterations)
+        return sl3_phases(cfg.algorithm.iterations)
 
     @property
     def cfg(self):  # noqa: ANN201
@@ -103,7 +103,7 @@ class SL3Trainer:
         barrier(self.world)
 
     def fit_settings(self, seed: int, epochs: int | None = None) -> FitSettings:
-        c = self.cfg
+        c = self.cfg.optim
         return FitSettings(lr=c.lr, weight_decay=c.weight_decay, batch_size=c.batch_size,
                            max_epochs=epochs or c.max_epochs, patience=c.patience, seed=seed)
 
@@ -111,7 +111,7 @@ class SL3Trainer:
 
     def segment(self, it: int, phase: str) -> None:
         d = self.data
-        if self.cfg.gold_alignments:
+        if self.cfg.algorithm.gold_alignments:
             new = {x.demo_id: gold_segmentation(x, with_labels=x.demo_id in d.annotated_ids) for x in d.all_demos}
             for x in d.all_demos:
                 if x.demo_id not in d.annotated_ids and x.demo_id in self.segs:
@@ -129,12 +129,12 @@ class SL3Trainer:
 
     def dp_targets(self) -> list[Demonstration]:
         d = self.data
-        pool = d.all_demos if self.cfg.dp_dev else d.train_demos
-        return [x for x in pool if x.demo_id in d.annotated_ids or not self.cfg.no_latent]
+        pool = d.all_demos if self.cfg.algorithm.dp_dev else d.train_demos
+        return [x for x in pool if x.demo_id in d.annotated_ids or not self.cfg.algorithm.no_latent]
 
     def align(self, demo: Demonstration, labels: Sequence[str]) -> tuple[float, tuple[int, ...] | None]:
         return dp_align(self.policy.executor, demo, labels, self.data.store.demo(demo.episode_id),
-                        self.cfg.max_segment_len)
+                        self.cfg.model.max_segment_len)
 
     def plan_candidates(self, demos: Sequence[Demonstration]) -> dict[str, list[str]]:
         """pi_C's greedy plan for each demo's goal."""
@@ -168,7 +168,7 @@ class SL3Trainer:
         targets = self.dp_targets()
         mine = shard(targets, self.world)
         unann = [x for x in mine if x.demo_id not in self.data.annotated_ids]
-        cands = self.plan_candidates(unann) if self.cfg.relabel_with_plans else {}
+        cands = self.plan_candidates(unann) if self.cfg.algorithm.relabel_with_plans else {}
         out: list[Segmentation] = []
         switched = 0
         ctl = self.policy.controller
@@ -207,7 +207,7 @@ class SL3Trainer:
         assert q is not None
         q.eval()
         d = self.data
-        targets = [x for x in d.all_demos if x.demo_id not in d.annotated_ids and not self.cfg.no_latent]
+        targets = [x for x in d.all_demos if x.demo_id not in d.annotated_ids and not self.cfg.algorithm.no_latent]
         mine = shard(targets, self.world)
         out: list[Segmentation] = []
         bs = 64
@@ -243,7 +243,7 @@ class SL3Trainer:
         return plans, segs, props
 
     def update_demos(self, pool: Sequence[Demonstration]) -> list[Demonstration]:
-        if self.cfg.no_latent:
+        if self.cfg.algorithm.no_latent:
             return [x for x in pool if x.demo_id in self.data.annotated_ids]
         return list(pool)
 
@@ -253,7 +253,7 @@ class SL3Trainer:
         dev = [x for x in d.dev_demos if x.demo_id in d.annotated_ids]
         _, _, props = self.examples(train)
         _, _, dev_props = self.examples(dev)
-        fit(self.policy.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.q_init_epochs),
+        fit(self.policy.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.optim.q_init_epochs),
             "q", self.log, self.world, phase)
 
     def update(self, phase: str, seed: int) -> None:
@@ -262,13 +262,13 @@ class SL3Trainer:
         dplans, dsegs, dprops = self.examples(self.update_demos(d.dev_demos))
         store = d.store
         fit(self.policy.controller, controller_ll, plans, dplans,
-            self.fit_settings(seed + 1, self.cfg.controller_epochs), "pi_C", self.log, self.world, phase)
+            self.fit_settings(seed + 1, self.cfg.optim.controller_epochs), "pi_C", self.log, self.world, phase)
         fit(self.policy.executor, executor_ll(store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
             self.log, self.world, phase)
-        if phase == f"it{self.cfg.iterations}.update" and not self.cfg.final_q_update:
+        if phase == f"it{self.cfg.algorithm.iterations}.update" and not self.cfg.algorithm.final_q_update:
             self.log.log(phase=phase, model="q", event="skipped", reason="final_q_update is off")
             return
-        fit(self.policy.proposal, proposal_ll, props, dprops, self.fit_settings(seed + 3, self.cfg.q_epochs),
+        fit(self.policy.proposal, proposal_ll, props, dprops, self.fit_settings(seed + 3, self.cfg.optim.q_epochs),
             "q", self.log, self.world, phase)
 
     def log_segmentation(self, phase: str) -> None:
@@ -293,7 +293,7 @@ class SL3Trainer:
     # ------------------------------------------------------------------ driver
 
     def run(self, state: RunState, stop_after: str | None = None) -> None:
-        phases = sl3_phases(self.cfg.iterations)
+        phases = sl3_phases(self.cfg.algorithm.iterations)
         self.restore(state.done)
         for phase in phases:
             if phase in state.done:

@@ -39,9 +39,8 @@ class WholeDemoTrainer:
         return ["update"]
 
     def settings(self, seed: int, epochs: int) -> FitSettings:
-        c = self.data.config
-        return FitSettings(lr=c.lr, weight_decay=c.weight_decay,
-                           batch_size=max(4, c.batch_size // self.policy.batch_divisor),
+        c = self.data.config.optim
+        return FitSettings(lr=c.lr, weight_decay=c.weight_decay, batch_size=c.whole_demo_batch_size,
                            max_epochs=epochs, patience=c.patience, seed=seed)
 
     def run(self, state: RunState, stop_after: str | None = None) -> None:
@@ -59,10 +58,10 @@ class WholeDemoTrainer:
         dev = [whole_demo_example(x, pol.whole_demo_description(x)) for x in dev_pool]
         if pol.controller is not None:
             fit(pol.controller, controller_ll, [PlanExample(x.goal, x.descriptions) for x in pool],
-                [PlanExample(x.goal, x.descriptions) for x in dev_pool], self.settings(seed + 1, cfg.controller_epochs),
+                [PlanExample(x.goal, x.descriptions) for x in dev_pool], self.settings(seed + 1, cfg.optim.controller_epochs),
                 "pi_C", self.log, self.world, phase)
         log.info("[%s] %s: %d whole-demonstration examples", phase, pol.name, len(train))
-        fit(pol.executor, executor_ll(d.store), train, dev, self.settings(seed + 2, cfg.max_epochs),
+        fit(pol.executor, executor_ll(d.store), train, dev, self.settings(seed + 2, cfg.optim.max_epochs),
             "pi_E", self.log, self.world, phase)
         if self.world.is_main:
             save_policy(pol, self.run_dir)
