@@ -7,11 +7,13 @@ import os
 import pytest
 import torch
 
-from sl3.alfred.language import ActionSpec
+from sl3.domain import ActionSpec
+from sl3.domains.alfred_language import AlfredLanguage
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 OBS_DIM, STATE_DIM = 6, 4
+LANG = AlfredLanguage()  # the action language the models are tested with
 
 SPECS = [
     ActionSpec("MoveAhead"),

@@ -5,14 +5,14 @@ from __future__ import annotations
 import pytest
 import torch
 
-from sl3.alfred.language import OBJECT_CLASSES, ActionSpec
-from sl3.models.actions import ActionVocab, CompactActionCodec, TextActionCodec
+from sl3.alfred.language import OBJECT_CLASSES
+from sl3.domain import ActionSpec, Observations
+from sl3.models.actions import ActionVocab, CompactActionCodec, TextActionCodec, step_text
 from sl3.models.backbones import build_tokenizer
 from sl3.models.config import BackboneConfig, ExecutorConfig
-from sl3.domain import Observations
 from sl3.models.executor import Executor
 
-from .conftest import OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
+from .conftest import LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
 
 DESCS = ["Go to the fridge", "pick up the apple and put it away"]
 
@@ -21,7 +21,7 @@ def _executor(mode: str, kind: str, t5_dir) -> Executor:
     bb = BackboneConfig(kind=f"hf:{t5_dir}") if kind == "t5" else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
     torch.manual_seed(0)
     cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM)
-    return Executor(cfg, texts=DESCS, specs=SPECS).eval()
+    return Executor(cfg, texts=DESCS, specs=SPECS, language=LANG).eval()
 
 
 def _at(obs, t):
@@ -84,7 +84,7 @@ def test_incremental_step_equals_full_decoding(mode, kind, t5_dir):
     steps = [o.tokens for o in outs if not o.stop]
     emb = ex.embed_observations(Observations.coerce(obs).select(torch.arange(len(steps) + 1)))
     with torch.no_grad():
-        logits, _, _, starts = ex._decode_windows(ex.encode_descriptions(DESCS[:1]), [steps], [emb])
+        logits, _, _, starts = ex.decode_windows(ex.encode_descriptions(DESCS[:1]), [steps], [emb])
     logp = torch.log_softmax(logits[0], dim=-1)
     for i, o in enumerate(outs):
         torch.testing.assert_close(o.log_probs, logp[starts[0][i]], atol=1e-5, rtol=1e-4)
@@ -139,11 +139,9 @@ ALL_SPECS = (
 
 @pytest.mark.parametrize("kind", ["tiny", "minilm", "t5"])
 def test_text_actions_round_trip(kind, t5_dir):
-    from sl3.models.actions import step_text
-
     cfg = BackboneConfig(kind={"t5": f"hf:{t5_dir}"}.get(kind, kind))
-    tok = build_tokenizer(cfg, [step_text(s) for s in ALL_SPECS] if kind == "tiny" else None)
-    codec = TextActionCodec(tok)
+    tok = build_tokenizer(cfg, [step_text(LANG, s) for s in ALL_SPECS] if kind == "tiny" else None)
+    codec = TextActionCodec(tok, LANG)
     for s in ALL_SPECS:
         toks = codec.step_tokens(s)
         assert toks[-1] == codec.terminator_id and codec.stop_id not in toks

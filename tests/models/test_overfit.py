@@ -9,7 +9,7 @@ from sl3.models.controller import END_OF_PLAN, Controller
 from sl3.models.executor import Executor
 from sl3.models.proposal import Proposal
 
-from .conftest import OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
+from .conftest import LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
 
 BB = BackboneConfig(d_model=64, n_heads=4, d_ff=128, dropout=0.0)
 OBJECTS = ["apple", "mug", "knife", "bread", "egg"]
@@ -34,7 +34,7 @@ def test_executor_overfits_20_segments():
     acts = [random_actions(3 + i % 5, 100 + i) for i in range(20)]
     obs = [synthetic_obs(len(a) + 1, 200 + i) for i, a in enumerate(acts)]
     cfg = ExecutorConfig(backbone=BB, action_mode="compact", obs_dim=OBS_DIM, state_dim=STATE_DIM)
-    ex = Executor(cfg, texts=descs, specs=SPECS)
+    ex = Executor(cfg, texts=descs, specs=SPECS, language=LANG)
     _fit(ex, lambda: ex.loss(descs, acts, obs), 120)
     decoded = [ex.decode_segment(d, o, max_steps=12) for d, o in zip(descs, obs, strict=True)]
     assert decoded == acts
@@ -62,7 +62,7 @@ def test_proposal_overfits_20_segments():
     segs = [random_actions(2 + i % 4, 300 + i) for i in range(20)]
     nxt = [random_actions(2, 400 + i) if i % 3 else None for i in range(20)]
     labels = [f"step {i % 4} of the {o}" for i, o in enumerate(o for o in OBJECTS for _ in PLACES)]
-    q = Proposal(ProposalConfig(backbone=BB), texts=goals + labels, specs=SPECS)
+    q = Proposal(ProposalConfig(backbone=BB), texts=goals + labels, specs=SPECS, language=LANG)
     _fit(q, lambda: q.loss(goals, segs, nxt, labels), 150)
     assert q.propose(goals, segs, nxt) == labels
     assert q.propose(goals[:3], segs[:3], nxt[:3], beam_size=3) == labels[:3]

@@ -10,7 +10,7 @@ from sl3.models.controller import Controller
 from sl3.models.executor import Executor
 from sl3.models.proposal import Proposal
 
-from .conftest import OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
+from .conftest import LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
 
 TEXTS = ["Put a chilled apple on the table.", "Go to the fridge", "pick up the apple"]
 GOAL = TEXTS[0]
@@ -34,10 +34,10 @@ def _make(model: str, bb: BackboneConfig):
     if model == "controller":
         return Controller(ControllerConfig(backbone=bb), texts=TEXTS)
     if model == "proposal":
-        return Proposal(ProposalConfig(backbone=bb), texts=TEXTS, specs=SPECS)
+        return Proposal(ProposalConfig(backbone=bb), texts=TEXTS, specs=SPECS, language=LANG)
     mode = model.split("-")[1]
     cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM)
-    return Executor(cfg, texts=TEXTS, specs=SPECS)
+    return Executor(cfg, texts=TEXTS, specs=SPECS, language=LANG)
 
 
 def _outputs(model) -> list[torch.Tensor]:
@@ -59,7 +59,8 @@ def _outputs(model) -> list[torch.Tensor]:
 def test_round_trip(model, kind, t5_dir, tmp_path):
     m = _make(model, _kind(kind, t5_dir)).eval()
     m.save_pretrained(tmp_path / "m")
-    loaded = type(m).from_pretrained(tmp_path / "m")
+    extra = {} if isinstance(m, Controller) else {"language": LANG}
+    loaded = type(m).from_pretrained(tmp_path / "m", **extra)
     assert loaded.config == m.config
     _same_params(m, loaded)
     for a, b in zip(_outputs(m), _outputs(loaded), strict=True):

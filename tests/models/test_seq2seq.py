@@ -8,7 +8,7 @@ from sl3.models.config import BackboneConfig, ControllerConfig, ProposalConfig
 from sl3.models.controller import Controller
 from sl3.models.proposal import Proposal
 
-from .conftest import SPECS
+from .conftest import LANG, SPECS
 
 BB = BackboneConfig(d_model=32, n_heads=2, d_ff=64)
 TEXTS = ["put a clean mug on the table", "Go to the sink", "wash the mug", "Find the mug"]
@@ -16,7 +16,7 @@ TEXTS = ["put a clean mug on the table", "Go to the sink", "wash the mug", "Find
 
 def test_generation_scores_match_teacher_forcing_and_beam_not_worse():
     torch.manual_seed(0)
-    q = Proposal(ProposalConfig(backbone=BB, max_target_len=8), texts=TEXTS, specs=SPECS).eval()
+    q = Proposal(ProposalConfig(backbone=BB, max_target_len=8), texts=TEXTS, specs=SPECS, language=LANG).eval()
     srcs = [q.source(TEXTS[0], SPECS[:3], SPECS[3:5]), q.source(TEXTS[1], SPECS[5:6], None)]
     greedy = q.generate_with_scores(srcs)
     beam = q.generate_with_scores(srcs, beam_size=4)

@@ -11,7 +11,8 @@ from sl3.models.actions import ActionVocab, actions_to_text
 from sl3.models.backbones import Backbone, Memory, build_backbone, build_tokenizer, count_parameters
 from sl3.models.config import BackboneConfig, ControllerConfig, ExecutorConfig, ProposalConfig, Seq2SeqConfig
 from sl3.models.controller import END_OF_PLAN, Controller
-from sl3.models.executor import Executor, ExecutorState, Observations, StepOutput
+from sl3.domain.observations import Observations
+from sl3.models.executor import Executor, ExecutorState, StepOutput
 from sl3.models.proposal import Proposal
 
 __all__ = [

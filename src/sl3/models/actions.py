@@ -1,11 +1,12 @@
 """How the executor writes actions: templated text or a compact action vocabulary.
 
 An action codec maps an ActionSpec to the token ids of one action step and back:
-- ``TextActionCodec``: the backbone's own tokens of ``action_text(spec) + "."`` (paper Appendix C, Fig. 8:
+- ``TextActionCodec``: the backbone's own tokens of ``language.text(spec) + "."`` (paper Appendix C, Fig. 8:
   "pick up the apple."); STOP is the tokenizer's end-of-sequence token, so STOP is one token and the DP can
   read its probability at the position where the next action would begin;
 - ``CompactActionCodec``: one token per (action, object class, receptacle class) spec of an ActionVocab.
-Both parse back to the same ActionSpec exactly.
+Both parse back to the same ActionSpec exactly. The text form of actions is the domain's
+(`sl3.domain.ActionLanguage`): nothing here knows any domain's action names.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections.abc import Iterable, Sequence
 from functools import lru_cache
 from pathlib import Path
 
-from sl3.alfred.language import ActionSpec, action_text, parse_action_text
+from sl3.domain.actions import ActionLanguage, ActionSpec
 from sl3.errors import DataError
 from sl3.models.tokenizer import TextTokenizer
 
@@ -27,12 +28,18 @@ def spec_key(spec: ActionSpec) -> tuple[str, str | None, str | None]:
     return (spec.action, spec.object_class, spec.receptacle_class)
 
 
-def step_text(spec: ActionSpec) -> str:
+def step_text(language: ActionLanguage, spec: ActionSpec) -> str:
     """One '.'-terminated action step: 'pick up the apple.'"""
-    return action_text(spec) + "."
+    return language.text(spec) + "."
 
 
-def actions_to_text(specs: Sequence[ActionSpec], compress_repeats: bool = True) -> str:
+def vocabulary_step_texts(language: ActionLanguage) -> list[str]:
+    """Step texts that together use every word of the action language, so that a word vocabulary built
+    with them can write any action."""
+    return [text + "." for text in language.vocabulary_texts()]
+
+
+def actions_to_text(language: ActionLanguage, specs: Sequence[ActionSpec], compress_repeats: bool = True) -> str:
     """Action sequence as text for the proposal model; runs of one action become 'move ahead x3.'"""
     out: list[str] = []
     i = 0
@@ -41,22 +48,9 @@ def actions_to_text(specs: Sequence[ActionSpec], compress_repeats: bool = True) 
         while compress_repeats and j + 1 < len(specs) and specs[j + 1] == specs[i]:
             j += 1
         count = j - i + 1
-        out.append(action_text(specs[i]) + (f" x{count}." if count > 1 else "."))
+        out.append(language.text(specs[i]) + (f" x{count}." if count > 1 else "."))
         i = j + 1
     return " ".join(out)
-
-
-def grammar_texts() -> list[str]:
-    """Step texts that together use every word of the action language (all actions, all object classes),
-    so a word vocabulary built with them can write any action."""
-    from sl3.alfred.language import OBJECT_CLASSES
-
-    out = [step_text(ActionSpec(a)) for a in ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")]
-    for verb in ("PickupObject", "OpenObject", "CloseObject", "ToggleObjectOn", "ToggleObjectOff", "SliceObject"):
-        out.append(step_text(ActionSpec(verb, "Apple")))
-    out += [step_text(ActionSpec("PutObject", "Apple", r)) for r in ("Fridge", "CounterTop")]
-    out += [step_text(ActionSpec("PickupObject", c)) for c in OBJECT_CLASSES]
-    return out
 
 
 def repeat_words(max_count: int = 100) -> list[str]:
@@ -123,19 +117,24 @@ class CompactActionCodec:
 class TextActionCodec:
     mode = "text"
 
-    def __init__(self, tokenizer: TextTokenizer):
+    def __init__(self, tokenizer: TextTokenizer, language: ActionLanguage):
         self.tok = tokenizer
+        self.language = language
         self.bos_id, self.stop_id, self.pad_id = tokenizer.bos_id, tokenizer.eos_id, tokenizer.pad_id
         # The terminator is whatever token '.' becomes right after a word (SentencePiece writes a lone
-        # '.' differently), so read it off a tokenised action.
-        self.terminator_id = tokenizer.encode(step_text(ActionSpec("MoveAhead")))[-1]
+        # '.' differently), so read it off a tokenised action of the language.
+        sample = language.vocabulary_texts()
+        if not sample:
+            raise DataError("the action language has no vocabulary texts to read the step terminator from")
+        self.terminator_id = tokenizer.encode(sample[0] + ".")[-1]
         self.never_predict = tuple(sorted({tokenizer.pad_id, tokenizer.bos_id} - {tokenizer.eos_id}))
         self._cache = lru_cache(maxsize=4096)(self._tokens)
 
     def _tokens(self, spec: ActionSpec) -> tuple[int, ...]:
-        ids = tuple(self.tok.encode(step_text(spec)))
+        text = step_text(self.language, spec)
+        ids = tuple(self.tok.encode(text))
         if not ids or ids[-1] != self.terminator_id or self.terminator_id in ids[:-1] or self.stop_id in ids:
-            raise DataError(f"action text {step_text(spec)!r} does not tokenise to one '.'-terminated step")
+            raise DataError(f"action text {text!r} does not tokenise to one '.'-terminated step")
         return ids
 
     def step_tokens(self, spec: ActionSpec) -> tuple[int, ...]:
@@ -143,7 +142,7 @@ class TextActionCodec:
 
     def parse(self, tokens: Sequence[int]) -> ActionSpec | None:
         try:
-            return parse_action_text(self.tok.decode(list(tokens)))
+            return self.language.parse(self.tok.decode(list(tokens)))
         except ValueError:
             return None
 

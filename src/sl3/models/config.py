@@ -76,15 +76,16 @@ class ExecutorConfig:
 
     ``action_mode``: ``"text"`` (templated, '.'-terminated action text in the backbone's vocabulary, paper
     Appendix C) or ``"compact"`` (one token per (action, object class, receptacle class) spec).
-    ``obs_dim`` / ``state_dim``: F and S of the observation tensors; ``None`` resolves them from
-    ``sl3.sim.observation`` (OBJECT_FEATURES / STATE_FEATURES) when the model is built, and the resolved
-    values are what gets saved.
+    ``obs_dim`` / ``state_dim`` (required keywords): F and S of the observation tensors, i.e. the domain's
+    `sl3.domain.ObservationSpec` (0 leaves that input out).
     """
 
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     action_mode: str = "text"
-    obs_dim: int | None = None
-    state_dim: int | None = None
+    # keyword-only so that they can be required after the defaulted fields and keep their place in the
+    # saved config.json
+    obs_dim: int = field(kw_only=True)
+    state_dim: int = field(kw_only=True)
     obs_hidden: int = 128
     max_description_len: int = 64
     max_action_tokens: int = 16
@@ -95,28 +96,10 @@ class ExecutorConfig:
         self.backbone.validate()
         if self.action_mode not in ACTION_MODES:
             raise UsageError(f"executor action_mode {self.action_mode!r}: expected one of {ACTION_MODES}")
-
-
-def resolve_obs_dims(config: ExecutorConfig) -> ExecutorConfig:
-    """Fill obs_dim / state_dim from sl3.sim.observation when they are None."""
-    if config.obs_dim is not None and config.state_dim is not None:
-        return config
-    try:
-        from sl3.sim import observation
-    except ImportError as e:
-        raise UsageError(
-            "executor obs_dim/state_dim not set and sl3.sim.observation is not importable; "
-            "pass obs_dim and state_dim explicitly"
-        ) from e
-
-    def width(x: Any) -> int:
-        return int(x) if isinstance(x, int) else len(x)
-
-    return dataclasses.replace(
-        config,
-        obs_dim=width(observation.OBJECT_FEATURES) if config.obs_dim is None else config.obs_dim,
-        state_dim=width(observation.STATE_FEATURES) if config.state_dim is None else config.state_dim,
-    )
+        for name in ("obs_dim", "state_dim"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise UsageError(f"executor {name} must be an int >= 0 (the domain's ObservationSpec), got {value!r}")
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:

@@ -25,7 +25,7 @@ FORMAT = 1
 
 
 class Saveable(nn.Module):
-    """Mixin: subclasses define ``config_class`` and ``_from_saved(config, tokenizer, directory)``."""
+    """Mixin: subclasses define ``config_class`` and ``_from_saved(config, tokenizer, directory, **build)``."""
 
     config_class: type
     config: Any
@@ -48,6 +48,14 @@ class Saveable(nn.Module):
 
     @classmethod
     def from_pretrained(cls, directory: str | Path, map_location: str | None = None) -> Self:
+        """The model saved in ``directory``, bit-identical, in eval mode (models that need more to be
+        rebuilt, e.g. the domain's action language, override this with those arguments)."""
+        return cls._load_pretrained(directory, map_location)
+
+    @classmethod
+    def _load_pretrained(cls, directory: str | Path, map_location: str | None, **build: Any) -> Self:
+        """Rebuild the architecture from the files of ``directory`` (``build`` goes to ``_from_saved``),
+        then load its weights."""
         d = Path(directory)
         try:
             meta = json.loads((d / CONFIG_FILE).read_text())
@@ -56,11 +64,11 @@ class Saveable(nn.Module):
         if meta.get("model") != cls.__name__:
             raise DataError(f"{d / CONFIG_FILE}: holds a {meta.get('model')}, not a {cls.__name__}")
         config = config_from_dict(cls.config_class, meta["config"])
-        model = cls._from_saved(config, load_tokenizer(d), d)
+        model = cls._from_saved(config, load_tokenizer(d), d, **build)
         load_model(model, str(d / WEIGHTS_FILE), strict=True, device=map_location or "cpu")
         model.eval()
         return model
 
     @classmethod
-    def _from_saved(cls, config: Any, tokenizer: Any, directory: Path) -> Self:
+    def _from_saved(cls, config: Any, tokenizer: Any, directory: Path, **build: Any) -> Self:
         raise NotImplementedError

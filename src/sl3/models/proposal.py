@@ -2,18 +2,20 @@
 
 Labels a segment with a description from the goal, the segment's actions and the next segment's
 actions (the paper found observations or longer context did not help). Actions are written as templated
-text with runs compressed ('move ahead x3.'). Labeling takes the argmax (greedy or beam).
+text with runs compressed ('move ahead x3.'), in the domain's action language. Labeling takes the argmax
+(greedy or beam).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Self
 
 from torch import Tensor
 
-from sl3.alfred.language import ActionSpec
-from sl3.models.actions import actions_to_text, grammar_texts, repeat_words, step_text
+from sl3.domain.actions import ActionLanguage, ActionSpec
+from sl3.models.actions import actions_to_text, repeat_words, step_text, vocabulary_step_texts
 from sl3.models.config import ProposalConfig
 from sl3.models.seq2seq import Seq2SeqModel
 from sl3.models.tokenizer import TextTokenizer
@@ -29,20 +31,32 @@ class Proposal(Seq2SeqModel):
         tokenizer: TextTokenizer | None = None,
         texts: Iterable[str] | None = None,
         specs: Iterable[ActionSpec] = (),
+        *,
+        language: ActionLanguage,
         _saved_dir: Path | None = None,
     ):
+        """``texts`` (goals and descriptions) and ``specs`` build the tiny backbone's word vocabulary, which
+        always holds every word of ``language`` (the domain's actions and their text form)."""
         if texts is not None:
-            texts = list(texts) + [step_text(s) for s in specs] + grammar_texts()
+            texts = list(texts) + [step_text(language, s) for s in specs] + vocabulary_step_texts(language)
         super().__init__(config, tokenizer=tokenizer, texts=texts, _saved_dir=_saved_dir)
+        self.language = language
+
+    @classmethod
+    def from_pretrained(
+        cls, directory: str | Path, *, language: ActionLanguage, map_location: str | None = None
+    ) -> Self:
+        """The proposal model saved in ``directory`` (eval mode), writing actions in ``language``."""
+        return cls._load_pretrained(directory, map_location, language=language)
 
     @classmethod
     def template_texts(cls) -> list[str]:
         return ["goal: actions: next: none", " ".join(repeat_words())]
 
     def source(self, goal: str, segment: Sequence[ActionSpec], next_segment: Sequence[ActionSpec] | None) -> str:
-        c = self.config.compress_repeats
-        nxt = actions_to_text(next_segment, c) if next_segment else "none"
-        return f"goal: {goal} actions: {actions_to_text(segment, c)} next: {nxt}"
+        c, lang = self.config.compress_repeats, self.language
+        nxt = actions_to_text(lang, next_segment, c) if next_segment else "none"
+        return f"goal: {goal} actions: {actions_to_text(lang, segment, c)} next: {nxt}"
 
     def _sources(self, goals, segments, next_segments) -> list[str]:
         if not (len(goals) == len(segments) == len(next_segments)):

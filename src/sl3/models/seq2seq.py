@@ -54,8 +54,8 @@ class Seq2SeqModel(Saveable):
         return []
 
     @classmethod
-    def _from_saved(cls, config, tokenizer, directory):
-        return cls(config, tokenizer=tokenizer, _saved_dir=directory)
+    def _from_saved(cls, config, tokenizer, directory, **build):
+        return cls(config, tokenizer=tokenizer, _saved_dir=directory, **build)
 
     @property
     def device(self) -> torch.device:

@@ -1,0 +1,57 @@
+"""How observations enter the executor (paper section 4, "Modeling details"; Appendix C).
+
+The paper projects ResNet features of the current frame to the token width and feeds them to the
+decoder. Our observations are a padded set of visible objects plus agent state features
+(`sl3.domain.Observations`), so one step's observation is pooled over its visible objects first.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+
+class ObservationEncoder(nn.Module):
+    """Per-object MLP (F -> h -> h), masked mean and masked max over the visible objects, a linear state
+    projection (S -> h), and a linear map of the concatenation (3h) to d_model.
+
+    ``obs_dim`` = 0 or ``state_dim`` = 0 leaves that input out; with both 0 the encoder has no parameters
+    and embeds every step as an empty vector.
+    """
+
+    def __init__(self, obs_dim: int, state_dim: int, hidden: int, d_model: int):
+        super().__init__()
+        self.obs_dim, self.state_dim = obs_dim, state_dim
+        parts = 0
+        if obs_dim:
+            self.obj = nn.Sequential(nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
+            parts += 2 * hidden
+        if state_dim:
+            self.state = nn.Linear(state_dim, hidden)
+            parts += hidden
+        self.out = nn.Linear(parts, d_model) if parts else None
+        if self.out is not None:
+            # Small initial scale: a pretrained decoder first sees its inputs barely perturbed.
+            nn.init.normal_(self.out.weight, std=0.02)
+            nn.init.zeros_(self.out.bias)
+
+    def forward(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor) -> Tensor:
+        """obs_feats (N, K, F), obs_mask (N, K) bool, state_feats (N, S) -> (N, d_model), or (N, 0) when the
+        encoder has no inputs. A step with no visible object pools to zeros."""
+        n = obs_feats.shape[0]
+        if self.out is None:
+            return obs_feats.new_zeros((n, 0))
+        parts = []
+        if self.obs_dim:
+            h = nn.functional.relu(self.obj(obs_feats.float()))
+            m = obs_mask.bool()[..., None]
+            count = m.sum(1).clamp(min=1)
+            parts.append((h * m).sum(1) / count)
+            if h.shape[1]:
+                mx = h.masked_fill(~m, float("-inf")).max(1).values
+                parts.append(torch.where(m.any(1), mx, torch.zeros_like(mx)))
+            else:
+                parts.append(h.new_zeros((n, h.shape[-1])))
+        if self.state_dim:
+            parts.append(self.state(state_feats.float()))
+        return self.out(torch.cat(parts, dim=-1))
