@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import os
 import sys
 import time
 from pathlib import Path
@@ -15,6 +14,7 @@ from sl3.alfred.data import load_split
 from sl3.alfred.demos import Demonstration, build_demonstrations
 from sl3.alfred.paths import resolve_data_dir
 from sl3.errors import UsageError
+from sl3.io import cache_dir
 from sl3.evaluate.agent import Agent
 from sl3.evaluate.online import MAX_FAILS
 from sl3.train.config import TrainConfig
@@ -25,10 +25,6 @@ if TYPE_CHECKING:
     from sl3.segment.io import Segmentation
 
 SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("SL3_CACHE", Path.home() / ".cache" / "sl3"))
 
 
 def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None) -> tuple[Agent, TrainConfig]:

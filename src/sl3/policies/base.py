@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 
 from sl3.domain import ActionLanguage, Demonstration
 from sl3.errors import UsageError
+from sl3.io import atomic_save_dir
 
 MODEL_NAMES = ("controller", "executor", "proposal")
 
@@ -56,7 +57,8 @@ class Policy:
         """Texts the executor's word vocabulary is built from; None: the annotated step descriptions."""
         return None
 
-    def save(self, run_dir: Path, atomic_save_dir: Any) -> None:
+    def save(self, run_dir: Path) -> None:
+        """Each model to RUN/models/NAME (save_pretrained), swapped in atomically."""
         for name, model in self.models():
             atomic_save_dir(Path(run_dir) / "models" / name, model.save_pretrained)
 

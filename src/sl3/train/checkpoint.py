@@ -2,7 +2,7 @@
 
 RUN/
   config.json            the resolved TrainConfig
-  manifest.json          the annotated / unannotated / dev split (sl3.alfred.demos.Manifest)
+  manifest.json          the annotated / unannotated / dev split (sl3.train.manifest.Manifest)
   state.json             completed phases, in order (written last, atomically, after each phase)
   metrics.jsonl          one JSON object per phase and per epoch
   segmentations/it{t}.jsonl   segmentation and labels of every demonstration after iteration t
@@ -12,14 +12,13 @@ RUN/
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from sl3.errors import UsageError
+from sl3.io import atomic_write_text
 
 
 @dataclass
@@ -40,31 +39,6 @@ class RunState:
 
     def save(self, run_dir: Path) -> None:
         atomic_write_text(run_dir / "state.json", json.dumps({"done": self.done, "extra": self.extra}, indent=1))
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    tmp.replace(path)
-
-
-def atomic_save_dir(target: Path, write: Callable[[Path], None]) -> None:
-    """Write a directory via `write(tmp_dir)`, then swap it into place (never a half-written model)."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(target.name + f".tmp{os.getpid()}")
-    old = target.with_name(target.name + f".old{os.getpid()}")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    write(tmp)
-    if target.exists():
-        target.replace(old)
-    tmp.replace(target)
-    if old.exists():
-        shutil.rmtree(old)
 
 
 class MetricsLog:

@@ -32,6 +32,7 @@ from typing import Any
 import draccus
 
 from sl3.errors import UsageError
+from sl3.io import atomic_write_text
 
 ACTION_MODES = ("compact", "text")
 HMM_CONFIGS = ("default", "paper", "kind3")
@@ -137,9 +138,7 @@ class TrainConfig:
         return resolve(cfg)
 
     def save(self, path: Path) -> None:
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.to_json(), indent=1))
-        tmp.replace(path)
+        atomic_write_text(path, json.dumps(self.to_json(), indent=1))
 
     @classmethod
     def load(cls, path: Path) -> "TrainConfig":

@@ -13,6 +13,7 @@ from typing import Any
 
 from sl3.domain import Demonstration
 from sl3.errors import DataError, UsageError
+from sl3.io import atomic_write_text
 
 
 @dataclass(frozen=True)
@@ -60,11 +61,7 @@ class Manifest:
         )
 
     def save(self, path: Path | str) -> None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(json.dumps(self.to_json(), indent=1))
-        tmp.replace(path)
+        atomic_write_text(path, json.dumps(self.to_json(), indent=1))
 
     @classmethod
     def load(cls, path: Path | str) -> Manifest:

@@ -10,7 +10,6 @@ from typing import Any, Sequence
 
 from sl3.domain import Demonstration, Domain, ObservationSource
 from sl3.policies import Policy
-from sl3.train.checkpoint import atomic_save_dir
 from sl3.train.config import TrainConfig
 from sl3.train.manifest import Manifest, check_manifest, make_manifest
 
@@ -137,4 +136,4 @@ def torch_seed(seed: int) -> None:
 
 
 def save_policy(policy: Policy, run_dir: Path) -> None:
-    policy.save(run_dir, atomic_save_dir)
+    policy.save(run_dir)
