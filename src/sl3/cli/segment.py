@@ -11,6 +11,7 @@ argparse sub-parser, so a bare `sl3 segment --method ...` writes segmentations.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,6 +19,8 @@ from typing import Any
 
 from sl3.errors import DataError, UsageError
 
+
+log = logging.getLogger(__name__)
 
 def _data_args(p: argparse.ArgumentParser, default_split: str | None = "train") -> None:
     p.add_argument("--data", metavar="DIR", help="ALFRED data directory (default: $SL3_DATA or ../shared/data/alfred)")
@@ -119,7 +122,7 @@ def _segment(args: argparse.Namespace) -> int:
             fit_trajs, _ = _load_demos(args.data, args.fit_split, args.limit)
         else:
             fit_trajs = trajectories
-        print(f"fitting the HMM on {len(fit_trajs)} action sequences ({cfg})", file=sys.stderr)
+        log.info("fitting the HMM on %d action sequences (%s)", len(fit_trajs), cfg)
         segmenter = HMMSegmenter(cfg).fit([[a.action for a in t.low_actions] for t in fit_trajs])
         # All annotations of a trajectory share its actions: segment each trajectory once.
         by_task = {t.task_id: b for t, b in zip(
@@ -131,7 +134,7 @@ def _segment(args: argparse.Namespace) -> int:
         segs = _dp_loader(args.run)(demos)
     count = write_segmentations(args.out, segs)
     summary = {"out": str(args.out), "method": args.method, "split": args.split, "demos": count, **extra}
-    print(f"wrote {count} segmentations to {args.out}", file=sys.stderr)
+    log.info("wrote %d segmentations to %s", count, args.out)
     if args.json:
         emit(summary, True, str)
     return 0

@@ -7,7 +7,7 @@ halfway picks up where it stopped: finished runs are kept, unfinished ones are r
 from __future__ import annotations
 
 import json
-import sys
+import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +19,8 @@ from sl3.policies import policy_class
 from sl3.train.checkpoint import RunState, read_metrics
 from sl3.train.config import TrainConfig
 
+
+log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Variant:
@@ -63,10 +65,10 @@ def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: in
     cfg = preset_config(preset, {"data.dir": data, "seed": seed, **(extra or {}), **v.overrides})
     run_dir = out / "runs" / (v.key if seed == 0 else f"{v.key}-seed{seed}")
     if (run_dir / "config.json").exists() and _finished(run_dir, cfg):
-        print(f"[reproduce] {v.name}: finished run found in {run_dir}", file=sys.stderr)
+        log.info("[reproduce] %s: finished run found in %s", v.name, run_dir)
         return run_dir
     resume = (run_dir / "config.json").exists() and bool(RunState.load(run_dir).done)
-    print(f"[reproduce] training {v.name} ({'resuming' if resume else 'new'}) in {run_dir}", file=sys.stderr)
+    log.info("[reproduce] training %s (%s) in %s", v.name, "resuming" if resume else "new", run_dir)
     train(cfg, run_dir, resume=resume, obs_cache=obs_cache)
     return run_dir
 

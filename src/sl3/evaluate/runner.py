@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import hashlib
-import sys
+import logging
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
@@ -23,6 +23,8 @@ from sl3.policies import policy_class
 
 if TYPE_CHECKING:
     from sl3.segment.io import Segmentation
+
+log = logging.getLogger(__name__)
 
 SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
 
@@ -88,7 +90,7 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
 
     def timed(name: str, fn):  # noqa: ANN001, ANN202
         t0 = time.time()
-        print(f"evaluating {name} on {split} ...", file=sys.stderr)
+        log.info("evaluating %s on %s ...", name, split)
         out[name] = fn()
         timing[name] = round(time.time() - t0, 1)
 

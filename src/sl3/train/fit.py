@@ -8,6 +8,7 @@ are kept, and training stops after `patience` epochs without improvement.
 from __future__ import annotations
 
 import copy
+import logging
 import math
 import sys
 from dataclasses import dataclass
@@ -20,6 +21,8 @@ from sl3.train.checkpoint import MetricsLog
 from sl3.train.distributed import World, all_reduce_grads, all_reduce_sum
 
 # log_likelihood(model, examples) -> (B,) tensor of per-example log-likelihoods
+logger = logging.getLogger(__name__)
+
 LikelihoodFn = Callable[[Any, Sequence[Any]], torch.Tensor]
 
 
@@ -110,9 +113,8 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
             bad_epochs += 1
         log.log(phase=phase, model=name, epoch=epoch, train_nll=round(train_nll, 5), dev_nll=round(dev_nll, 5),
                 best=improved, examples=len(train), dev_examples=len(dev))
-        if world.is_main:
-            print(f"[{phase}] {name} epoch {epoch}: train nll {train_nll:.3f}  dev nll {dev_nll:.3f}"
-                  f"{'  *' if improved else ''}", file=sys.stderr)
+        logger.info("[%s] %s epoch %d: train nll %.3f  dev nll %.3f%s", phase, name, epoch, train_nll, dev_nll,
+                    "  *" if improved else "")
         if bad_epochs >= settings.patience:
             break
     model.load_state_dict(best_state)
