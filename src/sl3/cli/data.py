@@ -8,12 +8,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sl3.cli.common import add_data_arg
 from sl3.errors import UsageError
 
 
 def add_data_args(p: argparse.ArgumentParser, split: bool = True, default_split: str = "train") -> None:
     """--data and --split, the same for every command that reads ALFRED."""
-    p.add_argument("--data", metavar="DIR", help="ALFRED data directory (default: $SL3_DATA or ../shared/data/alfred)")
+    add_data_arg(p)
     if split:
         p.add_argument("--split", default=default_split, help=f"split to read (default: {default_split})")
     p.add_argument("--strict", action="store_true", help="stop (exit 2) at the first bad record instead of skipping it")

@@ -7,13 +7,14 @@ import json
 from pathlib import Path
 from typing import Any
 
+from sl3.cli.common import add_data_arg
 from sl3.errors import UsageError
 
 
 def register(sub: Any) -> None:
     ev = sub.add_parser("evaluate", help="every figure of a trained run on a split (offline, plans, online, end-to-end)")
     ev.add_argument("--run", required=True, metavar="RUN", help="run directory written by `sl3 train`")
-    ev.add_argument("--data", metavar="DIR")
+    add_data_arg(ev)
     ev.add_argument("--split", default="valid_seen")
     ev.add_argument("--limit", type=int, default=None, metavar="N", help="N trajectories evenly spaced over the split")
     ev.add_argument("--all-annotations", action="store_true", help="every (trajectory, annotation) pair, not one per trajectory")
@@ -39,7 +40,7 @@ def register(sub: Any) -> None:
     rp = sub.add_parser("reproduce", help="train the variants and write report.md with the paper's figures beside ours")
     rp.add_argument("--preset", default="quick", choices=["quick", "default", "paper", "micro"])
     rp.add_argument("--out", default=None, metavar="DIR", help="default: runs/reproduce-PRESET")
-    rp.add_argument("--data", metavar="DIR")
+    add_data_arg(rp)
     rp.add_argument("--split", default="valid_seen", help="split the tables are computed on")
     rp.add_argument("--limit", type=int, default=None,
                     help="evaluate on N trajectories evenly spaced over the split (quick: 60, micro: 8)")

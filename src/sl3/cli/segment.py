@@ -17,13 +17,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sl3.cli.common import add_data_arg
 from sl3.errors import DataError, UsageError
 
 
 log = logging.getLogger(__name__)
 
 def _data_args(p: argparse.ArgumentParser, default_split: str | None = "train") -> None:
-    p.add_argument("--data", metavar="DIR", help="ALFRED data directory (default: $SL3_DATA or ../shared/data/alfred)")
+    add_data_arg(p)
     p.add_argument("--split", default=default_split, metavar="NAME",
                    help=f"split to read (default: {default_split})" if default_split else "split to read")
     p.add_argument("--limit", type=int, default=None, metavar="N", help="read only the first N trajectories")

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from sl3.cli.common import add_data_arg
 from sl3.errors import UsageError
 
 
@@ -17,9 +18,7 @@ def register_sim(subparsers: Any) -> None:
 
     r = sub.add_parser("replay", help="replay every expert trajectory; write the observation cache")
     r.add_argument("--split", required=True)
-    r.add_argument(
-        "--data", default=None, help="data directory (default: $SL3_DATA or ../shared/data/alfred)"
-    )
+    add_data_arg(r)
     r.add_argument(
         "--out", default=None, help="cache directory: writes OUT/SPLIT.npz (per-step observations)"
     )
@@ -30,7 +29,7 @@ def register_sim(subparsers: Any) -> None:
 
     d = sub.add_parser("render", help="draw a state (PNG) or an expert episode (GIF) from above")
     d.add_argument("--split", required=True)
-    d.add_argument("--data", default=None)
+    add_data_arg(d)
     d.add_argument("--index", type=int, default=0, help="trajectory index in the split")
     d.add_argument("--step", type=int, default=0, help="draw the state after this many expert actions")
     d.add_argument("--out", required=True, help="PNG file")

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from sl3.cli.common import add_data_arg
 from sl3.errors import UsageError
 
 
@@ -17,7 +18,7 @@ def register(sub: Any) -> None:
     p.add_argument("--preset", default="quick", help="quick | default | paper | micro (default: quick)")
     p.add_argument("--out", metavar="RUN", help="run directory to create")
     p.add_argument("--resume", metavar="RUN", help="continue the run in RUN from its last checkpoint")
-    p.add_argument("--data", metavar="DIR", help="ALFRED data directory")
+    add_data_arg(p)
     p.add_argument("--fraction", type=float, default=None,
                    help="annotated fraction 0.01..1.0 (default 0.1; 1.0 for the seq2seq baselines, as in the paper)")
     p.add_argument("--variant", default=None, choices=_policy_names(), help="the policy (default: sl3)")
