@@ -19,12 +19,22 @@ class RankFilter(logging.Filter):
         return self.main or record.levelno >= logging.WARNING
 
 
+class _StderrHandler(logging.Handler):
+    """Writes to whatever sys.stderr is at the time (tests and tools swap it), one line a record."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            sys.stderr.write(self.format(record) + "\n")
+        except Exception:  # noqa: BLE001 - logging must never raise
+            self.handleError(record)
+
+
 def setup_logging(level: int = logging.INFO) -> None:
     """Route the `sl3` loggers to stderr (idempotent: a second call changes only the level)."""
     logger = logging.getLogger("sl3")
     logger.setLevel(level)
     if not any(getattr(h, "_sl3", False) for h in logger.handlers):
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _StderrHandler()
         handler.setFormatter(logging.Formatter("%(message)s"))
         handler.addFilter(RankFilter())
         handler._sl3 = True  # type: ignore[attr-defined]

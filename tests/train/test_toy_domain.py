@@ -23,9 +23,10 @@ registry.register("toy", "tests.train.toy_domain:CorridorDomain")
 
 def toy_config():  # noqa: ANN201
     return preset_config("micro", {
-        "data.domain": "toy", "data.max_demos": None, "data.fraction": 0.2, "algorithm.iterations": 2,
+        "data.domain": "toy", "data.fraction": 0.2, "algorithm.iterations": 2,
         "optim.max_epochs": 6, "optim.q_epochs": 4, "optim.q_init_epochs": 10, "optim.controller_epochs": 2,
-        "model.d_model": 32, "model.layers": 1, "model.dropout": 0.0, "model.max_segment_len": 12, "seed": 0})
+        "model.d_model": 32, "model.layers": 1, "model.dropout": 0.0, "model.max_segment_len": 12, "seed": 0},
+        extra_args=["--data.max_demos=null"])  # all 400 corridor demonstrations
 
 
 @pytest.fixture(scope="module")

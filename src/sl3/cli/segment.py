@@ -116,7 +116,8 @@ def _segment(args: argparse.Namespace) -> int:
         segs = [Segmentation(d.demo_id, len(d.actions), tuple(d.gold_boundaries), tuple(d.descriptions), "gold")
                 for d in demos]
     elif args.method == "hmm":
-        from sl3.segment.hmm import HMMSegmenter
+        from sl3.domains.alfred_language import AlfredLanguage
+        from sl3.segment.hmm import ActionKinds, HMMSegmenter
 
         cfg = _hmm_config(args)
         if args.fit_split and args.fit_split != args.split:
@@ -124,7 +125,7 @@ def _segment(args: argparse.Namespace) -> int:
         else:
             fit_trajs = trajectories
         log.info("fitting the HMM on %d action sequences (%s)", len(fit_trajs), cfg)
-        segmenter = HMMSegmenter(cfg).fit([[a.action for a in t.low_actions] for t in fit_trajs])
+        segmenter = HMMSegmenter(cfg, kinds=ActionKinds.of(AlfredLanguage())).fit([[a.action for a in t.low_actions] for t in fit_trajs])
         # All annotations of a trajectory share its actions: segment each trajectory once.
         by_task = {t.task_id: b for t, b in zip(
             trajectories, segmenter.segment_many([[a.action for a in t.low_actions] for t in trajectories]))}

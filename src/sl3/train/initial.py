@@ -14,7 +14,7 @@ from typing import Sequence
 import dataclasses
 
 from sl3.errors import UsageError
-from sl3.segment.hmm import PAPER, HMMConfig, HMMSegmenter
+from sl3.segment.hmm import PAPER, ActionKinds, HMMConfig, HMMSegmenter
 from sl3.segment.io import Segmentation
 from sl3.train.checkpoint import MetricsLog
 from sl3.train.config import HMM_CONFIGS
@@ -60,7 +60,7 @@ def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str)
     seen: dict[str, list[str]] = {}
     for d in data.train_demos:
         seen.setdefault(d.episode_id, [a.action for a in d.actions])
-    segmenter = HMMSegmenter(hcfg).fit(list(seen.values()))
+    segmenter = HMMSegmenter(hcfg, kinds=ActionKinds.of(data.domain.language)).fit(list(seen.values()))
     free = segmenter.segment_many([[a.action for a in d.actions] for d in demos])
     out: dict[str, Segmentation] = {}
     adjusted = 0
