@@ -6,12 +6,13 @@ specialise in "move ahead" vs "rotate", and the Viterbi path flips between them 
 leg (dozens of segments per demo where the truth has about 7). The choices below, all unsupervised
 (no gold boundary is used to fit; see docs/segmentation.md for each one's measured effect), fix that:
 
-- symbols: what the HMM emits per action. "action": the 12 action names (the paper); "coarse": the five
-  navigation actions merged into one NAV symbol plus the 7 interaction names; "navint": NAV vs INTERACT.
+- symbols: what the HMM emits per action. "action": one symbol per action name (the paper; ALFRED's 12);
+  "coarse": the navigation actions merged into one NAV symbol plus one per interaction name; "navint":
+  NAV vs INTERACT.
 - interaction_states: when set, the states are "kind-pure": the last `interaction_states` states may
   emit only interaction actions and the others only navigation actions (zeros in the initial emission
-  matrix stay zero under Baum-Welch). This uses the environment's own split of its action space, never
-  gold boundaries; without it the interaction state also learns to emit the LookUp/LookDown that precede
+  matrix stay zero under Baum-Welch). This uses the domain's own split of its action space
+  (`ActionKinds`, from `sl3.domain.ActionLanguage`), never gold boundaries; without it the interaction state also learns to emit the LookUp/LookDown that precede
   an interaction, and boundaries land one action early.
 - self_transition / sticky: the initial transition matrix puts `self_transition` on its diagonal, and
   `sticky` pseudo-counts are added to the diagonal of the Dirichlet transition prior (MAP Baum-Welch),
@@ -38,12 +39,35 @@ from typing import Literal
 
 import numpy as np
 
-from sl3.alfred.language import INTERACTION_ACTIONS, NAVIGATION_ACTIONS
+from sl3.domain.actions import ActionLanguage
 
 SymbolSet = Literal["action", "coarse", "navint"]
 BoundaryRule = Literal["state", "kind"]
 
-_ACTIONS: tuple[str, ...] = tuple(NAVIGATION_ACTIONS) + tuple(INTERACTION_ACTIONS)
+
+@dataclass(frozen=True)
+class ActionKinds:
+    """A domain's action names by kind: the agent's moves and its object interactions.
+
+    Symbol ids follow this order (navigation names first, then interaction names), so a fit depends on it.
+    """
+
+    navigation: tuple[str, ...]
+    interaction: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        both = set(self.navigation) & set(self.interaction)
+        if both:
+            raise ValueError(f"actions {sorted(both)} are both navigation and interaction")
+
+    @classmethod
+    def of(cls, language: ActionLanguage) -> ActionKinds:
+        """The kinds a domain's action language declares."""
+        return cls(tuple(language.navigation_actions), tuple(language.interaction_actions))
+
+    @property
+    def actions(self) -> tuple[str, ...]:
+        return self.navigation + self.interaction
 
 
 @dataclass(frozen=True)
@@ -72,22 +96,22 @@ PAPER = HMMConfig(
 )
 
 
-def symbol_table(symbols: SymbolSet) -> dict[str, int]:
+def symbol_table(symbols: SymbolSet, kinds: ActionKinds) -> dict[str, int]:
     """Action name -> emission symbol id for a symbol set."""
     if symbols == "action":
-        return {a: i for i, a in enumerate(_ACTIONS)}
+        return {a: i for i, a in enumerate(kinds.actions)}
     if symbols == "coarse":
-        table = {a: 0 for a in NAVIGATION_ACTIONS}
-        table.update({a: 1 + i for i, a in enumerate(INTERACTION_ACTIONS)})
+        table = {a: 0 for a in kinds.navigation}
+        table.update({a: 1 + i for i, a in enumerate(kinds.interaction)})
         return table
     if symbols == "navint":
-        return {a: (1 if a in INTERACTION_ACTIONS else 0) for a in _ACTIONS}
+        return {a: (1 if a in kinds.interaction else 0) for a in kinds.actions}
     raise ValueError(f"unknown symbol set {symbols!r}; expected action, coarse or navint")
 
 
-def encode(actions: Sequence[str], symbols: SymbolSet) -> np.ndarray:
+def encode(actions: Sequence[str], symbols: SymbolSet, kinds: ActionKinds) -> np.ndarray:
     """Symbol ids (n,) of one action-name sequence."""
-    table = symbol_table(symbols)
+    table = symbol_table(symbols, kinds)
     try:
         return np.fromiter((table[a] for a in actions), dtype=np.int64, count=len(actions))
     except KeyError as exc:
@@ -96,19 +120,24 @@ def encode(actions: Sequence[str], symbols: SymbolSet) -> np.ndarray:
 
 @dataclass
 class HMMSegmenter:
-    """Fit once on many action sequences, then segment any sequence (`segment` / `segment_many`)."""
+    """Fit once on many action sequences, then segment any sequence (`segment` / `segment_many`).
+
+    ``kinds`` (required keyword): the domain's navigation and interaction action names, e.g.
+    ``HMMSegmenter(config, kinds=ActionKinds.of(domain.language))``.
+    """
 
     config: HMMConfig = field(default_factory=HMMConfig)
+    kinds: ActionKinds = field(kw_only=True)
     model: object | None = None
     state_kind: np.ndarray | None = None  # (n_states,) bool: True where a state is an INTERACT state
     log_likelihood: float | None = None  # of the fitted sequences under the kept model
 
     def fit(self, sequences: Iterable[Sequence[str]]) -> HMMSegmenter:
         c = self.config
-        seqs = [encode(s, c.symbols) for s in sequences if len(s)]
+        seqs = [encode(s, c.symbols, self.kinds) for s in sequences if len(s)]
         if not seqs:
             raise ValueError("no action sequences to fit the HMM on")
-        n_symbols = len(set(symbol_table(c.symbols).values()))
+        n_symbols = len(set(symbol_table(c.symbols, self.kinds).values()))
         X = np.concatenate(seqs)[:, None]
         lengths = [len(s) for s in seqs]
         # hmmlearn logs a warning per non-monotone EM step (MAP priors make that expected); keep stderr clean.
@@ -163,9 +192,9 @@ class HMMSegmenter:
         k, k_int = c.n_states, int(c.interaction_states or 0)
         if not 1 <= k_int < k:
             raise ValueError(f"interaction_states must be in 1..n_states-1, got {k_int} of {k}")
-        table = symbol_table(c.symbols)
-        inter = sorted({table[a] for a in INTERACTION_ACTIONS})
-        nav = sorted({table[a] for a in NAVIGATION_ACTIONS})
+        table = symbol_table(c.symbols, self.kinds)
+        inter = sorted({table[a] for a in self.kinds.interaction})
+        nav = sorted({table[a] for a in self.kinds.navigation})
         if set(inter) & set(nav):
             raise ValueError(f"symbols={c.symbols!r} mixes navigation and interaction; kind-pure states need apart")
         rng = np.random.default_rng(seed)
@@ -176,15 +205,15 @@ class HMMSegmenter:
         return emission / emission.sum(axis=1, keepdims=True)
 
     def _state_kinds(self, emission: np.ndarray) -> np.ndarray:
-        table = symbol_table(self.config.symbols)
-        inter = sorted({table[a] for a in INTERACTION_ACTIONS})
+        table = symbol_table(self.config.symbols, self.kinds)
+        inter = sorted({table[a] for a in self.kinds.interaction})
         return emission[:, inter].sum(axis=1) > 0.5
 
     def states(self, sequences: Sequence[Sequence[str]]) -> list[np.ndarray]:
         """Viterbi state sequence of each action sequence."""
         if self.model is None:
             raise RuntimeError("fit the HMMSegmenter first")
-        seqs = [encode(s, self.config.symbols) for s in sequences]
+        seqs = [encode(s, self.config.symbols, self.kinds) for s in sequences]
         nonempty = [s for s in seqs if len(s)]
         if not nonempty:
             return [np.zeros(0, dtype=np.int64) for _ in seqs]
@@ -242,8 +271,12 @@ def merge_short(boundaries: Sequence[int], n: int, min_len: int) -> list[int]:
 
 
 def fit_and_segment(
-    sequences: Sequence[Sequence[str]], config: HMMConfig | None = None, fit_on: Sequence[Sequence[str]] | None = None
+    sequences: Sequence[Sequence[str]],
+    config: HMMConfig | None = None,
+    fit_on: Sequence[Sequence[str]] | None = None,
+    *,
+    kinds: ActionKinds,
 ) -> list[list[int]]:
     """Fit on `fit_on` (default: the sequences themselves, as the paper does on train) and segment."""
-    seg = HMMSegmenter(config or HMMConfig()).fit(fit_on if fit_on is not None else sequences)
+    seg = HMMSegmenter(config or HMMConfig(), kinds=kinds).fit(fit_on if fit_on is not None else sequences)
     return seg.segment_many(sequences)
