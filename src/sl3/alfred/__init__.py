@@ -1,1 +1,2 @@
-"""sl3.alfred: ALFRED data records, loaders, validation, the learning view, and the symbolic simulator."""
+"""sl3.alfred: ALFRED data records, loaders, validation, constants and the learning view (the symbolic
+simulator is `sl3.sim`)."""

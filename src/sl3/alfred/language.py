@@ -11,15 +11,25 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 
+from sl3.alfred.constants import (
+    ACTIONS,
+    IN_RECEPTACLES,
+    INTERACTION_ACTIONS,
+    NAVIGATION_ACTIONS,
+    OBJECT_CLASSES,
+    STATIC_CLASSES,
+)
 from sl3.alfred.records import LowAction, Subgoal
-from sl3.alfred.validate import ACTIONS, INTERACTION_ACTIONS, NAVIGATION_ACTIONS
 from sl3.domain.actions import ActionSpec
 from sl3.errors import DataError
 
 __all__ = [
     "ACTIONS",
     "INTERACTION_ACTIONS",
+    "IN_RECEPTACLES",
     "NAVIGATION_ACTIONS",
+    "OBJECT_CLASSES",
+    "STATIC_CLASSES",
     "ActionSpec",
     "action_spec",
     "action_text",
@@ -29,43 +39,6 @@ __all__ = [
     "parse_action_text",
     "words_class",
 ]
-
-# ALFRED's object classes (constants.OBJECTS, plus the sliced pieces that SliceObject creates). Kept here
-# rather than read from constants.json so that text <-> class conversion needs no data directory.
-OBJECT_CLASSES: tuple[str, ...] = (
-    "AlarmClock", "Apple", "ArmChair", "BaseballBat", "BasketBall", "Bathtub", "BathtubBasin", "Bed",
-    "Blinds", "Book", "Boots", "Bowl", "Box", "Bread", "ButterKnife", "Cabinet", "Candle", "Cart", "CD",
-    "CellPhone", "Chair", "Cloth", "CoffeeMachine", "CounterTop", "CreditCard", "Cup", "Curtains", "Desk",
-    "DeskLamp", "DishSponge", "Drawer", "Dresser", "Egg", "FloorLamp", "Footstool", "Fork", "Fridge",
-    "GarbageCan", "Glassbottle", "HandTowel", "HandTowelHolder", "HousePlant", "Kettle", "KeyChain", "Knife",
-    "Ladle", "Laptop", "LaundryHamper", "LaundryHamperLid", "Lettuce", "LightSwitch", "Microwave", "Mirror",
-    "Mug", "Newspaper", "Ottoman", "Painting", "PaintingHanger", "Pan", "PaperTowel", "PaperTowelRoll", "Pen",
-    "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Poster", "Pot", "Potato", "RemoteControl",
-    "Safe", "SaltShaker", "ScrubBrush", "Shelf", "ShowerDoor", "ShowerGlass", "Sink", "SinkBasin",
-    "SoapBar", "SoapBottle", "Sofa", "Spatula", "Spoon", "SprayBottle", "Statue", "StoveBurner", "StoveKnob",
-    "DiningTable", "CoffeeTable", "SideTable", "TeddyBear", "Television", "TennisRacket", "TissueBox",
-    "Toaster", "Toilet", "ToiletPaper", "ToiletPaperHanger", "ToiletPaperRoll", "Tomato", "Towel",
-    "TowelHolder", "TVStand", "Vase", "Watch", "WateringCan", "Window", "WineBottle", "Faucet",
-    "AppleSliced", "BreadSliced", "LettuceSliced", "PotatoSliced", "TomatoSliced", "EggCracked",
-)  # fmt: skip
-
-# Receptacles that never move, and appliances one goes to rather than finds (paper Appendix E).
-STATIC_CLASSES: frozenset[str] = frozenset(
-    {
-        "ArmChair", "BathtubBasin", "Bathtub", "Bed", "Cabinet", "Cart", "CoffeeMachine", "CoffeeTable",
-        "CounterTop", "Desk", "DiningTable", "Drawer", "Dresser", "Fridge", "GarbageCan", "HandTowelHolder",
-        "LaundryHamper", "Microwave", "Ottoman", "PaintingHanger", "Safe", "Shelf", "SideTable", "Sink",
-        "SinkBasin", "Sofa", "StoveBurner", "TVStand", "Toaster", "Toilet", "ToiletPaperHanger",
-        "TowelHolder", "DeskLamp", "FloorLamp", "Faucet", "StoveKnob", "LightSwitch", "Television",
-        "Chair", "Window", "Mirror",
-    }
-)  # fmt: skip
-
-# Receptacles one puts things "in" (the rest take "on"); only affects wording, the parser accepts both.
-IN_RECEPTACLES: frozenset[str] = frozenset(
-    {"Fridge", "Cabinet", "Drawer", "Microwave", "Safe", "Box", "SinkBasin", "BathtubBasin", "GarbageCan",
-     "Bowl", "Cup", "Mug", "Pot", "Pan", "LaundryHamper", "Sink", "Bathtub"}
-)  # fmt: skip
 
 _SIMPLE_TEXT = {
     "MoveAhead": "move ahead",

@@ -9,30 +9,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sl3.alfred.constants import ACTIONS, INTERACTION_ACTIONS, NAVIGATION_ACTIONS, SUBGOAL_ACTIONS
 from sl3.alfred.records import Trajectory
 
-NAVIGATION_ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
-INTERACTION_ACTIONS = (
-    "PickupObject",
-    "PutObject",
-    "OpenObject",
-    "CloseObject",
-    "ToggleObjectOn",
-    "ToggleObjectOff",
-    "SliceObject",
-)
-ACTIONS = NAVIGATION_ACTIONS + INTERACTION_ACTIONS
-SUBGOAL_ACTIONS = (
-    "GotoLocation",
-    "PickupObject",
-    "PutObject",
-    "CleanObject",
-    "HeatObject",
-    "CoolObject",
-    "SliceObject",
-    "ToggleObject",
-    "NoOp",
-)
+# the action names are ALFRED's constants; re-exported here, where callers imported them from before
+__all__ = [
+    "ACTIONS",
+    "INTERACTION_ACTIONS",
+    "NAVIGATION_ACTIONS",
+    "RULES",
+    "SUBGOAL_ACTIONS",
+    "Problem",
+    "check_annotations",
+    "check_trajectory",
+]
 
 RULES: dict[str, str] = {
     "invalid_json": "each line must be one JSON object",
