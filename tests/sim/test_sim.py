@@ -51,7 +51,7 @@ def test_illegal_actions_fail_with_reason_and_change_nothing() -> None:
     # make MoveAhead illegal too: face a non-navigable point
     for _ in range(4):
         p = w.pose
-        from sl3.sim.world import HEADINGS
+        from sl3.alfred.constants import HEADINGS
 
         dx, dz = HEADINGS[p.rotation]
         if (p.ix + dx, p.iz + dz) not in w.scene.navigable:
@@ -120,10 +120,10 @@ def test_closed_container_hides_contents() -> None:
     t = by_type("pick_cool_then_place_in_recep")
     w = world(t)
     fridge = next(o for o in w.objects if o.cls == "Fridge")
-    apple = w._add("Apple|+09.00|+09.00|+09.00", "Apple", False, fridge.points[0], None)
+    apple = w.add_object("Apple|+09.00|+09.00|+09.00", "Apple", False, fridge.points[0], None)
     apple.parent = fridge.idx
     fridge.contents.append(apple.idx)
-    w._rebuild_points()
+    w.rebuild_points()
     fridge.is_open = False
     assert w.hidden(apple)
     fridge.is_open = True

@@ -1,7 +1,7 @@
 """Observations of the symbolic world, for models (fixed-shape tensors) and for people (one line of text).
 
 Per visible object (the K_max nearest, by horizontal distance, then objectId), OBJECT_FEATURES floats:
-  [0, C)          one-hot class over sl3.alfred.language.OBJECT_CLASSES (C = 116)
+  [0, C)          one-hot class over sl3.alfred.constants.OBJECT_CLASSES (C = 116)
   C + 0           horizontal distance / 1.5 m
   C + 1, C + 2    sin, cos of the bearing (positive bearing = to the right of the heading)
   C + 3           bearing / 45 degrees
@@ -20,7 +20,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sl3.alfred.language import OBJECT_CLASSES, class_words
+from sl3.alfred.constants import HALF_FOV, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, OBJECT_CLASSES, VISIBILITY_DISTANCE
+from sl3.alfred.language import class_words
 
 if TYPE_CHECKING:
     from sl3.sim.world import World
@@ -33,7 +34,12 @@ FLAG_NAMES = (
 )  # fmt: skip
 GEOMETRY = ("dist", "sin_bearing", "cos_bearing", "bearing", "elevation")
 OBJECT_FEATURES = NUM_CLASSES + len(GEOMETRY) + len(FLAG_NAMES) + 1
-HORIZONS = (-30, -15, 0, 15, 30, 45, 60)
+HORIZONS = tuple(range(HORIZON_MIN, HORIZON_MAX + 1, HORIZON_STEP))  # (-30, -15, 0, 15, 30, 45, 60)
+# Scales of the geometry features: ALFRED's default visibility distance and the half field of view, so that
+# everything in view lies in [0, 1] and [-1, 1]; the horizon over its lower bound.
+DIST_SCALE = VISIBILITY_DISTANCE
+ANGLE_SCALE = HALF_FOV
+HORIZON_SCALE = float(HORIZON_MAX)
 HELD_FLAGS = ("hot", "cold", "clean", "sliced")
 STATE_FEATURES = NUM_CLASSES + 1 + len(HELD_FLAGS) + len(HORIZONS) + 1 + 2
 MAX_OBJECTS = 40
@@ -74,8 +80,8 @@ def observe_compact(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         o = world.objects[i]
         cls[k] = CLASS_INDEX.get(o.cls, 0)
         b = math.radians(float(v.bearing[i]))
-        rows[k, :5] = (float(v.dist[i]) / 1.5, math.sin(b), math.cos(b), float(v.bearing[i]) / 45.0,
-                       float(v.elevation[i]) / 45.0)  # fmt: skip
+        rows[k, :5] = (float(v.dist[i]) / DIST_SCALE, math.sin(b), math.cos(b), float(v.bearing[i]) / ANGLE_SCALE,
+                       float(v.elevation[i]) / ANGLE_SCALE)  # fmt: skip
         rows[k, 5 : 5 + len(FLAG_NAMES)] = _flags(world, i)
         rows[k, -1] = len(o.contents) / 5.0
     st = np.zeros(COMPACT_STATE, dtype=np.float32)
@@ -111,10 +117,10 @@ def expand_states(st: np.ndarray) -> np.ndarray:
     out[:, NUM_CLASSES + 1 : NUM_CLASSES + 5] = st[:, 1:5]
     h0 = NUM_CLASSES + 5
     hz = st[:, 5].astype(np.int64)
-    hi = (hz - HORIZONS[0]) // 15
-    ok = (hi >= 0) & (hi < len(HORIZONS)) & ((hz - HORIZONS[0]) % 15 == 0)
+    hi = (hz - HORIZONS[0]) // HORIZON_STEP
+    ok = (hi >= 0) & (hi < len(HORIZONS)) & ((hz - HORIZONS[0]) % HORIZON_STEP == 0)
     out[t[ok], h0 + hi[ok]] = 1.0
-    out[:, h0 + len(HORIZONS)] = st[:, 5] / 60.0
+    out[:, h0 + len(HORIZONS)] = st[:, 5] / HORIZON_SCALE
     r = np.radians(st[:, 6])
     out[:, h0 + len(HORIZONS) + 1] = np.sin(r)
     out[:, h0 + len(HORIZONS) + 2] = np.cos(r)
@@ -169,9 +175,9 @@ def observation_text(world: World) -> str:
         o = world.objects[i]
         fl = dict(zip(FLAG_NAMES, (bool(x) for x in _flags(world, i))))
         parts.append(
-            _object_text(o.cls, float(np.float32(float(v.dist[i]) / 1.5)) * 1.5,
-                         float(np.float32(float(v.bearing[i]) / 45.0)) * 45.0,
-                         float(np.float32(float(v.elevation[i]) / 45.0)) * 45.0, fl, len(o.contents))
+            _object_text(o.cls, float(np.float32(float(v.dist[i]) / DIST_SCALE)) * DIST_SCALE,
+                         float(np.float32(float(v.bearing[i]) / ANGLE_SCALE)) * ANGLE_SCALE,
+                         float(np.float32(float(v.elevation[i]) / ANGLE_SCALE)) * ANGLE_SCALE, fl, len(o.contents))
         )  # fmt: skip
     held = world.held_object()
     hf = {f: bool(getattr(held, "is_sliced" if f == "sliced" else f)) for f in HELD_FLAGS} if held else {}
@@ -187,13 +193,13 @@ def features_text(obs_feats: np.ndarray, obs_mask: np.ndarray, state_feats: np.n
         cls = OBJECT_CLASSES[int(np.argmax(row[:NUM_CLASSES]))]
         fl = {n: bool(row[_F + j] > 0.5) for j, n in enumerate(FLAG_NAMES)}
         parts.append(
-            _object_text(cls, float(row[_G]) * 1.5, float(row[_G + 3]) * 45.0, float(row[_G + 4]) * 45.0, fl,
-                         round(float(row[_N]) * 5))
+            _object_text(cls, float(row[_G]) * DIST_SCALE, float(row[_G + 3]) * ANGLE_SCALE,
+                         float(row[_G + 4]) * ANGLE_SCALE, fl, round(float(row[_N]) * 5))
         )  # fmt: skip
     s = state_feats
     held_cls = OBJECT_CLASSES[int(np.argmax(s[:NUM_CLASSES]))] if s[NUM_CLASSES] > 0.5 else None
     hf = {f: bool(s[NUM_CLASSES + 1 + j] > 0.5) for j, f in enumerate(HELD_FLAGS)}
     h0 = NUM_CLASSES + 5
-    horizon = round(float(s[h0 + len(HORIZONS)]) * 60)
+    horizon = round(float(s[h0 + len(HORIZONS)]) * HORIZON_SCALE)
     head = _state_text(held_cls, hf, horizon)
     return f"{head}; see: " + ("; ".join(parts) if parts else "nothing")

@@ -11,25 +11,23 @@ from collections import deque
 from collections.abc import Callable, Hashable, Iterable
 from typing import TYPE_CHECKING
 
-from sl3.sim.world import HEADINGS, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, AgentPose
+from sl3.alfred.constants import NAVIGATION_ACTIONS
+from sl3.sim.geometry import AgentPose, step_pose
+from sl3.sim.rules import navigation_failure
 
 if TYPE_CHECKING:
     from sl3.sim.world import World
 
-NAV_ORDER = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
+# the order in which BFS tries the actions, so the order in which equally short paths win
+NAV_ORDER = NAVIGATION_ACTIONS
 
 
 def successors(pose: AgentPose, navigable: set[tuple[int, int]]) -> Iterable[tuple[str, AgentPose]]:
-    """The poses one navigation action reaches from `pose` (failed actions are left out)."""
-    dx, dz = HEADINGS[pose.rotation]
-    if (pose.ix + dx, pose.iz + dz) in navigable:
-        yield "MoveAhead", AgentPose(pose.ix + dx, pose.iz + dz, pose.rotation, pose.horizon)
-    yield "RotateLeft", AgentPose(pose.ix, pose.iz, (pose.rotation - 90) % 360, pose.horizon)
-    yield "RotateRight", AgentPose(pose.ix, pose.iz, (pose.rotation + 90) % 360, pose.horizon)
-    if pose.horizon - HORIZON_STEP >= HORIZON_MIN:
-        yield "LookUp", AgentPose(pose.ix, pose.iz, pose.rotation, pose.horizon - HORIZON_STEP)
-    if pose.horizon + HORIZON_STEP <= HORIZON_MAX:
-        yield "LookDown", AgentPose(pose.ix, pose.iz, pose.rotation, pose.horizon + HORIZON_STEP)
+    """The poses one navigation action reaches from `pose` (failed actions are left out): the world's own
+    navigation rules (sl3.sim.rules.NAVIGATION_PRECONDITIONS)."""
+    for a in NAV_ORDER:
+        if not navigation_failure(a, pose, navigable):
+            yield a, step_pose(pose, a)
 
 
 def bfs(

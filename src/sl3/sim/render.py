@@ -24,8 +24,8 @@ def _figure(world: World, title: str = "") -> object:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from sl3.alfred.constants import GRID, HALF_FOV
     from sl3.alfred.language import class_words
-    from sl3.sim.world import GRID, HALF_FOV
 
     fig, ax = plt.subplots(figsize=(7, 7), dpi=100)
     nav = np.array(sorted(world.scene.navigable), dtype=float) * GRID

@@ -28,13 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from sl3.sim import observation as ob
-from sl3.alfred.language import INTERACTION_ACTIONS
+from sl3.alfred.constants import INTERACTION_ACTIONS
 from sl3.alfred.records import Trajectory
-from sl3.sim.scene import SceneLibrary
-from sl3.sim.world import AgentPose, World, to_act
-from sl3.sim.tasks import goal_satisfied
 from sl3.errors import DataError
+from sl3.sim import observation as ob
+from sl3.sim.actions import to_act
+from sl3.sim.geometry import AgentPose
+from sl3.sim.scene import SceneLibrary
+from sl3.sim.tasks import goal_satisfied
+from sl3.sim.world import World
 
 CACHE_VERSION = 1
 

@@ -33,30 +33,26 @@ from typing import Any
 
 import numpy as np
 
+from sl3.alfred.constants import CLASS_HEIGHT, FLOOR_LEVEL, GRID, MOTIONS
 from sl3.alfred.data import load_constants, load_layout
 from sl3.alfred.language import object_class
 from sl3.alfred.records import Trajectory
+from sl3.sim.geometry import AgentPose, step_pose
 
-GRID = 0.25  # metres per navigation step (constants.AGENT_STEP_SIZE)
+__all__ = [
+    "CACHE_VERSION",
+    "GRID",
+    "FloorPlanScene",
+    "SceneLibrary",
+    "StaticObject",
+    "build_scenes",
+    "format_object_id",
+    "grid_index",
+    "parse_object_id",
+    "scenes_from_trajectories",
+]
+
 CACHE_VERSION = 4
-
-# Classes whose instances AI2-THOR can toggle (the physical list, wider than ALFRED's goal-level
-# VAL_ACTION_OBJECTS["Toggleable"], which only names lamps).
-TOGGLEABLE_CLASSES = frozenset(
-    {"DeskLamp", "FloorLamp", "Faucet", "Microwave", "StoveKnob", "Toaster", "CoffeeMachine", "LightSwitch",
-     "Television", "Laptop", "ShowerHead", "Candle", "CellPhone"}
-)  # fmt: skip
-OPENABLE_CLASSES = frozenset({"Fridge", "Cabinet", "Microwave", "Drawer", "Safe", "Box", "Laptop", "Toilet"})
-# Openables whose closed door hides what is inside (a closed toilet lid or laptop hides nothing useful).
-HIDING_CLASSES = frozenset({"Fridge", "Cabinet", "Microwave", "Drawer", "Safe", "Box"})
-# Approximate heights (m) of classes whose objectId origin sits at floor level: their bodies reach this high.
-CLASS_HEIGHT: dict[str, float] = {
-    "Fridge": 1.8, "FloorLamp": 1.6, "Toilet": 0.8, "GarbageCan": 0.4, "ArmChair": 0.9, "Sofa": 0.8,
-    "Bed": 0.6, "Dresser": 0.9, "Desk": 0.75, "DiningTable": 0.75, "CoffeeTable": 0.45, "SideTable": 0.7,
-    "Shelf": 1.2, "TVStand": 0.6, "Ottoman": 0.45, "Cart": 0.8, "LaundryHamper": 0.6, "Safe": 0.5,
-    "CounterTop": 0.9, "Cabinet": 0.8, "Bathtub": 0.5, "BathtubBasin": 0.5, "Chair": 0.9,
-}  # fmt: skip
-FLOOR_LEVEL = 0.25  # an origin below this height (m) is taken to be at the object's base
 
 
 def grid_index(v: float) -> int:
@@ -133,18 +129,15 @@ class _Collector:
         for p in sc.get("object_poses", []):
             self.pickupable_classes.add(p["objectName"].split("_")[0])
         ia = sc["init_action"]
-        x, z, r = grid_index(float(ia["x"])), grid_index(float(ia["z"])), round(float(ia["rotation"])) % 360
-        self.nav.add((x, z))
+        # the horizon does not matter for where the expert stands
+        pose = AgentPose(grid_index(float(ia["x"])), grid_index(float(ia["z"])), round(float(ia["rotation"])) % 360, 0)
+        self.nav.add((pose.ix, pose.iz))
         for a in d["low_actions"]:
             act = a["action"]
-            if act == "MoveAhead":
-                dx, dz = _HEADING[r]
-                x, z = x + dx, z + dz
-                self.nav.add((x, z))
-            elif act == "RotateLeft":
-                r = (r - 90) % 360
-            elif act == "RotateRight":
-                r = (r + 90) % 360
+            if act in MOTIONS:  # every expert action succeeded in AI2-THOR, so the motion model replays it
+                pose = step_pose(pose, act)
+                if MOTIONS[act].ahead:
+                    self.nav.add((pose.ix, pose.iz))
             for k in ("objectId", "receptacleObjectId"):
                 if a.get(k):
                     self.ids.add(a[k])
@@ -164,9 +157,6 @@ class _Collector:
 def _coord(v: Any) -> tuple[float, float, float]:
     # planner coordinates: [4x, 4x, 4z, 4z, 4y, 4y] (grid units) -> (x, y, z) metres
     return (float(v[0]) / 4.0, float(v[4]) / 4.0, float(v[2]) / 4.0)
-
-
-_HEADING = {0: (0, 1), 90: (1, 0), 180: (0, -1), 270: (-1, 0)}
 
 
 def _finish(data_dir: Path, floor_plan: str, col: _Collector) -> FloorPlanScene:

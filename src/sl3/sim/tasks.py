@@ -15,11 +15,15 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from sl3.alfred.constants import SLICE_PIECES
 from sl3.alfred.language import class_from_arg, object_class
 from sl3.alfred.records import PddlParams, Subgoal, Trajectory
+from sl3.sim.geometry import AgentPose
+from sl3.sim.planner import successors
 
 if TYPE_CHECKING:
-    from sl3.sim.world import Obj, World
+    from sl3.sim.state import Obj
+    from sl3.sim.world import World
 
 TASK_TYPES = (
     "pick_and_place_simple",
@@ -40,7 +44,8 @@ _STATE_FLAG = {
 def target_class(p: PddlParams) -> str:
     """The class the goal is about: object_target, or its sliced pieces' class when object_sliced."""
     if p.object_sliced:
-        return "EggCracked" if p.object_target == "Egg" else p.object_target + "Sliced"
+        pieces = SLICE_PIECES.get(p.object_target)
+        return pieces[0] if pieces is not None else p.object_target + "Sliced"
     return p.object_target
 
 
@@ -142,9 +147,6 @@ def alfred_goto_satisfied(world: World, subgoals: tuple[Subgoal, ...] | list[Sub
     Without a target pose (not in ALFRED's data, but possible in converted logs) only the visibility part
     applies; without a next object, the class test of `subgoal_satisfied`.
     """
-    from sl3.sim.planner import successors
-    from sl3.sim.world import AgentPose
-
     nxt = subgoals[k + 1] if k + 1 < len(subgoals) else None
     pa = nxt.planner_action if nxt is not None else {}
     target = world.resolve(pa.get("objectId")) if isinstance(pa.get("objectId"), str) else None
