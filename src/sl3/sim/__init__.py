@@ -1,0 +1,14 @@
+"""sl3.sim: the symbolic ALFRED simulator (docs/simulator.md).
+
+Importing the package registers the gymnasium environment, as Minigrid's __init__ registers its own:
+`gymnasium.make("sl3/ALFRED-v0", data_dir=...)` builds `sl3.sim.env.AlfredEnv`.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+ENV_ID = "sl3/ALFRED-v0"
+
+if ENV_ID not in registry:  # a reload of this package must not register it twice
+    register(id=ENV_ID, entry_point="sl3.sim.env:AlfredEnv")
