@@ -64,7 +64,7 @@ def replay_rate(trajs: list[Trajectory], lib: SceneLibrary) -> dict[str, Any]:
 def online_figures(run: Path, split: str, data_dir: Path, limit: int, lib: SceneLibrary) -> dict[str, Any]:
     import torch
 
-    from sl3.sim.world import AlfredEnv
+    from sl3.sim.env import AlfredEnv
     from sl3.evaluate import online
     from sl3.evaluate.agent import Agent
     from sl3.evaluate.runner import eval_demos, load_agent
