@@ -195,12 +195,13 @@ def max_alignment(
             score, starts = _viterbi_kernel(scores, n, m, L, chunk_size)
             device = scores.device if isinstance(scores, Tensor) else torch.device("cpu")
             return _alignment(score.to(device), starts.to(device), n.to(device), m.to(device), L, strict)
-        score, backptr, n, m, _ = forward(scores, n, m, "max", L, chunk_size)
-        assert backptr is not None
-        score = torch.where(m >= 1, score, torch.full_like(score, NEG_INF))
+        whole = isinstance(scores, Tensor)  # a tensor can be read again: no backpointers needed
+        table = forward(scores, n, m, "max", L, chunk_size, backpointers=not whole)
+        n, m = table.n, table.m
+        score = torch.where(m >= 1, table.score, torch.full_like(table.score, NEG_INF))
         feasible = torch.isfinite(score)
         _check_strict(feasible, L, strict)
-        starts = backtrace(backptr, n, m, L, feasible)
+        starts = backtrace(table, scores if whole else None, feasible)
     return Alignment(score=score, starts=starts, feasible=feasible, n_actions=n, n_instructions=m)
 
 
@@ -232,8 +233,8 @@ def log_partition(
 
     Differentiable in the scores; its gradient is the segment posterior (see `marginals`).
     """
-    score, _, _, m, _ = forward(scores, n_actions, n_instructions, "log", max_len, chunk_size)
-    return torch.where(m >= 1, score, torch.full_like(score, NEG_INF))
+    table = forward(scores, n_actions, n_instructions, "log", max_len, chunk_size)
+    return torch.where(table.m >= 1, table.score, torch.full_like(table.score, NEG_INF))
 
 
 def marginals(scores: Tensor, n_actions: Tensor | list[int], n_instructions: Tensor | list[int]) -> Marginals:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Literal
 
 import torch
@@ -87,6 +88,27 @@ def check_lengths(
     return n, m
 
 
+@dataclass(frozen=True)
+class Table:
+    """The filled DP table of `forward`.
+
+    score:   (B,) alpha[n_b, m_b] (the best / total score; -inf where no alignment exists, and for m_b = 0
+             only when n_b > 0).
+    alpha:   (B, L + N + 1, M + 1); alpha[:, L + i, j] = best / total score of the first i actions on the
+             first j instructions. The L leading rows (i < 0) are -inf, so a start k >= -L reads a row.
+    backptr: (B, N + 1, M) long or None; backptr[b, i, j] = r such that the best segment for instruction j
+             ending at i starts at k = i - L + r (earliest start on ties).
+    n, m:    (B,) long on the table's device.  L: the maximum segment length.
+    """
+
+    score: Tensor
+    alpha: Tensor
+    backptr: Tensor | None
+    n: Tensor
+    m: Tensor
+    L: int
+
+
 def forward(
     scores: Scores,
     n_actions: Tensor | list[int],
@@ -94,16 +116,15 @@ def forward(
     semiring: Semiring,
     max_len: int | None,
     chunk_size: int | None,
-) -> tuple[Tensor, Tensor | None, Tensor, Tensor, int]:
-    """The DP over end positions in ``semiring`` ("max" or "log").
-
-    Returns (score (B,) = alpha[n, m], backpointers (B, N+1, M) long for "max" else None, n (B,), m (B,),
-    L). backpointers[b, i, j] is r such that the best segment for instruction j ending at i starts at
-    k = i - L + r; among equal candidates the earliest start wins (torch's max returns the first maximum).
-    """
+    backpointers: bool = False,
+) -> Table:
+    """The DP over end positions in ``semiring`` ("max" or "log"); ``backpointers`` (max only) keeps the
+    argmax of every cell, which a chunked source needs since its rows cannot be read again."""
     source, L = as_source(scores, max_len)
     n, m = check_lengths(scores, n_actions, n_instructions, L)
     assert L is not None
+    if backpointers and semiring != "max":
+        raise ValueError("backpointers exist in the max semiring only")
     B = int(n.shape[0])
     N = int(n.max()) if B else 0
     first = source(0, min(N, chunk_size or N)) if N else None  # the first chunk fixes dtype, device, M
@@ -114,13 +135,10 @@ def forward(
     device = first.device if first is not None else torch.device("cpu")
     n, m = n.to(device), m.to(device)
 
-    # alpha[:, L + t, j]: best / total score of the first t actions aligned to the first j instructions.
-    # The L leading rows are -inf so that the window of every end position is one strided view.
     alpha = torch.full((B, L + N + 1, M + 1), NEG_INF, dtype=dtype, device=device)
     alpha[:, L, 0] = 0.0
-    backptr = torch.zeros((B, N + 1, M), dtype=torch.long, device=device) if semiring == "max" else None
+    backptr = torch.zeros((B, N + 1, M), dtype=torch.long, device=device) if backpointers else None
     chunk = N if not chunk_size else max(1, int(chunk_size))
-    r = torch.arange(L, device=device)
     # Rows of starts k in [c0 - L, c0) carried from the previous chunk (k < 0 impossible: -inf).
     tail = torch.full((B, L, L, M), NEG_INF, dtype=dtype, device=device)
     for c0 in range(0, N, chunk):
@@ -129,39 +147,69 @@ def forward(
         if rows.shape != (B, c1 - c0, L, M):
             raise ValueError(f"score rows {c0}:{c1} have shape {tuple(rows.shape)}, expected {(B, c1 - c0, L, M)}")
         buf = torch.cat([tail, rows.to(dtype)], dim=1)  # starts k in [c0 - L, c1) at index k - c0 + L
-        # End-indexed skew: E[b, ii, r, j] = S[b, k, l, j] for end i = c0 + 1 + ii, k = i - L + r,
-        # l = L - 1 - r, so that position r of E lines up with position r of alpha's window.
-        ii = torch.arange(c1 - c0, device=device)
-        E = buf[:, ii[:, None] + 1 + r[None, :], (L - 1 - r)[None, :].expand(c1 - c0, L), :]
-        ends = c0 + 1 + ii
-        # Segments past a demo's end are ignored (the padding may hold NaN): -inf, zero gradient.
-        E = torch.where((ends[None, :] > n[:, None])[:, :, None, None], NEG_INF, E)
+        E = _end_skew(buf, c1 - c0, L, M)
+        if semiring == "log":
+            # Segments past a demo's end are ignored (the padding may hold NaN): -inf, zero gradient. The
+            # max semiring needs no mask: such segments only reach rows i > n_b, which nothing reads.
+            ends = c0 + 1 + torch.arange(c1 - c0, device=device)
+            E = torch.where((ends[None, :] > n[:, None])[:, :, None, None], NEG_INF, E)
         for i in range(c0 + 1, c1 + 1):
             cand = alpha[:, i : i + L, :M] + E[:, i - c0 - 1]  # (B, L, M) over (start offset r, j)
-            if backptr is not None:
-                val, arg = cand.max(dim=1)
+            if semiring == "log":
+                val = logsumexp(cand, dim=1)
+            elif backptr is not None:
+                val, arg = cand.max(dim=1)  # the first maximum: the earliest start
                 backptr[:, i] = arg
             else:
-                val = logsumexp(cand, dim=1)
+                val = cand.amax(dim=1)
             alpha[:, L + i, 1:] = val
         tail = buf[:, -L:]
     score = alpha[torch.arange(B, device=device), L + n, m]
     # Columns j > m_b, which the DP filled with meaningless values, are never read: score uses (n, m).
-    return score, backptr, n, m, L
+    return Table(score, alpha, backptr, n, m, L)
 
 
-def backtrace(backptr: Tensor, n: Tensor, m: Tensor, L: int, feasible: Tensor) -> Tensor:
-    """Segment starts (B, M) long from the max semiring's backpointers: starts[b, j] = first action of
-    segment j, -1 for j >= m_b and for infeasible demos."""
-    B, _, M = backptr.shape
-    device = backptr.device
+def _end_skew(buf: Tensor, C: int, L: int, M: int) -> Tensor:
+    """E (B, C, L, M) with E[b, ii, r, j] = buf[b, ii + 1 + r, L - 1 - r, j]: for the end i = c0 + 1 + ii,
+    the segment starting at k = i - L + r (length L - r), so that position r of E lines up with position r
+    of alpha's window alpha[i - L .. i - 1]. A contiguous copy: each end's (L, M) block is then read in
+    one pass (a strided view of buf, without the copy, made the DP several times slower)."""
+    ii = torch.arange(C, device=buf.device)
+    r = torch.arange(L, device=buf.device)
+    return buf[:, ii[:, None] + 1 + r[None, :], (L - 1 - r)[None, :].expand(C, L), :]
+
+
+def backtrace(table: Table, scores: Tensor | None, feasible: Tensor) -> Tensor:
+    """Segment starts (B, M) long of the max semiring's best alignments: starts[b, j] = first action of
+    segment j, -1 for j >= m_b and for infeasible demos.
+
+    With backpointers they are followed; otherwise ``scores`` (the whole tensor) gives the argmax again
+    along the best path only: argmax_k alpha[k, j - 1] + S[k, pos - k - 1, j - 1] over ascending k, the sum
+    formed as `forward` formed it and the first maximum taken, so it is the start a backpointer would hold.
+    """
+    alpha, n, m, L = table.alpha, table.n, table.m, table.L
+    B, M = alpha.shape[0], alpha.shape[2] - 1
+    device = alpha.device
     ar = torch.arange(B, device=device)
+    r = torch.arange(L, device=device)
     starts = torch.full((B, M), -1, dtype=torch.long, device=device)
+    if table.backptr is None:
+        if scores is None:
+            raise ValueError("backtrace without backpointers needs the scores tensor")
+        S = scores.to(alpha.dtype)
     pos, j = n.clone(), m.clone()
     for _ in range(M):  # instruction j's segment, from the last instruction back
         active = (j > 0) & feasible
         jj = (j - 1).clamp_min(0)
-        k = pos - L + backptr[ar, pos, jj]
+        if table.backptr is not None:
+            k = pos - L + table.backptr[ar, pos, jj]
+        else:
+            ks = pos[:, None] - L + r[None, :]  # (B, L) ascending; k < 0 reads alpha's -inf rows
+            prev = alpha[ar[:, None], L + ks, jj[:, None]]
+            kc = ks.clamp_min(0)
+            seg = S[ar[:, None], kc, (pos[:, None] - kc - 1).clamp(0, L - 1), jj[:, None]]
+            cand = torch.where(ks >= 0, prev + seg, NEG_INF)
+            k = ks[ar, cand.argmax(dim=1)]
         starts[ar[active], jj[active]] = k[active]
         pos = torch.where(active, k, pos)
         j = torch.where(active, j - 1, j)
