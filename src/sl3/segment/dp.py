@@ -195,13 +195,12 @@ def max_alignment(
             score, starts = _viterbi_kernel(scores, n, m, L, chunk_size)
             device = scores.device if isinstance(scores, Tensor) else torch.device("cpu")
             return _alignment(score.to(device), starts.to(device), n.to(device), m.to(device), L, strict)
-        whole = isinstance(scores, Tensor)  # a tensor can be read again: no backpointers needed
-        table = forward(scores, n, m, "max", L, chunk_size, backpointers=not whole)
+        table = forward(scores, n, m, "max", L, chunk_size)
         n, m = table.n, table.m
         score = torch.where(m >= 1, table.score, torch.full_like(table.score, NEG_INF))
         feasible = torch.isfinite(score)
         _check_strict(feasible, L, strict)
-        starts = backtrace(table, scores if whole else None, feasible)
+        starts = backtrace(table, feasible)
     return Alignment(score=score, starts=starts, feasible=feasible, n_actions=n, n_instructions=m)
 
 

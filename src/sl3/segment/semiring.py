@@ -96,8 +96,8 @@ class Table:
              only when n_b > 0).
     alpha:   (B, L + N + 1, M + 1); alpha[:, L + i, j] = best / total score of the first i actions on the
              first j instructions. The L leading rows (i < 0) are -inf, so a start k >= -L reads a row.
-    backptr: (B, N + 1, M) long or None; backptr[b, i, j] = r such that the best segment for instruction j
-             ending at i starts at k = i - L + r (earliest start on ties).
+    backptr: (B, N + 1, M) long in the max semiring, else None; backptr[b, i, j] = r such that the best
+             segment for instruction j ending at i starts at k = i - L + r (earliest start on ties).
     n, m:    (B,) long on the table's device.  L: the maximum segment length.
     """
 
@@ -116,15 +116,11 @@ def forward(
     semiring: Semiring,
     max_len: int | None,
     chunk_size: int | None,
-    backpointers: bool = False,
 ) -> Table:
-    """The DP over end positions in ``semiring`` ("max" or "log"); ``backpointers`` (max only) keeps the
-    argmax of every cell, which a chunked source needs since its rows cannot be read again."""
+    """The DP over end positions in ``semiring`` ("max", with backpointers, or "log")."""
     source, L = as_source(scores, max_len)
     n, m = check_lengths(scores, n_actions, n_instructions, L)
     assert L is not None
-    if backpointers and semiring != "max":
-        raise ValueError("backpointers exist in the max semiring only")
     B = int(n.shape[0])
     N = int(n.max()) if B else 0
     first = source(0, min(N, chunk_size or N)) if N else None  # the first chunk fixes dtype, device, M
@@ -137,7 +133,7 @@ def forward(
 
     alpha = torch.full((B, L + N + 1, M + 1), NEG_INF, dtype=dtype, device=device)
     alpha[:, L, 0] = 0.0
-    backptr = torch.zeros((B, N + 1, M), dtype=torch.long, device=device) if backpointers else None
+    backptr = torch.zeros((B, N + 1, M), dtype=torch.long, device=device) if semiring == "max" else None
     chunk = N if not chunk_size else max(1, int(chunk_size))
     # Rows of starts k in [c0 - L, c0) carried from the previous chunk (k < 0 impossible: -inf).
     tail = torch.full((B, L, L, M), NEG_INF, dtype=dtype, device=device)
@@ -155,13 +151,11 @@ def forward(
             E = torch.where((ends[None, :] > n[:, None])[:, :, None, None], NEG_INF, E)
         for i in range(c0 + 1, c1 + 1):
             cand = alpha[:, i : i + L, :M] + E[:, i - c0 - 1]  # (B, L, M) over (start offset r, j)
-            if semiring == "log":
+            if backptr is None:
                 val = logsumexp(cand, dim=1)
-            elif backptr is not None:
+            else:
                 val, arg = cand.max(dim=1)  # the first maximum: the earliest start
                 backptr[:, i] = arg
-            else:
-                val = cand.amax(dim=1)
             alpha[:, L + i, 1:] = val
         tail = buf[:, -L:]
     score = alpha[torch.arange(B, device=device), L + n, m]
@@ -179,37 +173,20 @@ def _end_skew(buf: Tensor, C: int, L: int, M: int) -> Tensor:
     return buf[:, ii[:, None] + 1 + r[None, :], (L - 1 - r)[None, :].expand(C, L), :]
 
 
-def backtrace(table: Table, scores: Tensor | None, feasible: Tensor) -> Tensor:
-    """Segment starts (B, M) long of the max semiring's best alignments: starts[b, j] = first action of
-    segment j, -1 for j >= m_b and for infeasible demos.
-
-    With backpointers they are followed; otherwise ``scores`` (the whole tensor) gives the argmax again
-    along the best path only: argmax_k alpha[k, j - 1] + S[k, pos - k - 1, j - 1] over ascending k, the sum
-    formed as `forward` formed it and the first maximum taken, so it is the start a backpointer would hold.
-    """
-    alpha, n, m, L = table.alpha, table.n, table.m, table.L
-    B, M = alpha.shape[0], alpha.shape[2] - 1
-    device = alpha.device
-    ar = torch.arange(B, device=device)
-    r = torch.arange(L, device=device)
-    starts = torch.full((B, M), -1, dtype=torch.long, device=device)
+def backtrace(table: Table, feasible: Tensor) -> Tensor:
+    """Segment starts (B, M) long of the max semiring's best alignments, following the backpointers:
+    starts[b, j] = first action of segment j, -1 for j >= m_b and for infeasible demos."""
     if table.backptr is None:
-        if scores is None:
-            raise ValueError("backtrace without backpointers needs the scores tensor")
-        S = scores.to(alpha.dtype)
+        raise ValueError("backtrace needs the max semiring's table")
+    backptr, n, m, L = table.backptr, table.n, table.m, table.L
+    B, _, M = backptr.shape
+    ar = torch.arange(B, device=backptr.device)
+    starts = torch.full((B, M), -1, dtype=torch.long, device=backptr.device)
     pos, j = n.clone(), m.clone()
     for _ in range(M):  # instruction j's segment, from the last instruction back
         active = (j > 0) & feasible
         jj = (j - 1).clamp_min(0)
-        if table.backptr is not None:
-            k = pos - L + table.backptr[ar, pos, jj]
-        else:
-            ks = pos[:, None] - L + r[None, :]  # (B, L) ascending; k < 0 reads alpha's -inf rows
-            prev = alpha[ar[:, None], L + ks, jj[:, None]]
-            kc = ks.clamp_min(0)
-            seg = S[ar[:, None], kc, (pos[:, None] - kc - 1).clamp(0, L - 1), jj[:, None]]
-            cand = torch.where(ks >= 0, prev + seg, NEG_INF)
-            k = ks[ar, cand.argmax(dim=1)]
+        k = pos - L + backptr[ar, pos, jj]
         starts[ar[active], jj[active]] = k[active]
         pos = torch.where(active, k, pos)
         j = torch.where(active, j - 1, j)
