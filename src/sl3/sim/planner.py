@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from sl3.alfred.constants import NAVIGATION_ACTIONS
 from sl3.sim.geometry import AgentPose, step_pose
-from sl3.sim.rules import navigation_failure
+from sl3.sim.rules import NAVIGATION_PRECONDITIONS
 
 if TYPE_CHECKING:
     from sl3.sim.world import World
@@ -24,10 +24,11 @@ NAV_ORDER = NAVIGATION_ACTIONS
 
 def successors(pose: AgentPose, navigable: set[tuple[int, int]]) -> Iterable[tuple[str, AgentPose]]:
     """The poses one navigation action reaches from `pose` (failed actions are left out): the world's own
-    navigation rules (sl3.sim.rules.NAVIGATION_PRECONDITIONS)."""
+    navigation preconditions (sl3.sim.rules.NAVIGATION_PRECONDITIONS)."""
     for a in NAV_ORDER:
-        if not navigation_failure(a, pose, navigable):
-            yield a, step_pose(pose, a)
+        q = step_pose(pose, a)
+        if all(test(q, navigable) for test, _ in NAVIGATION_PRECONDITIONS[a]):
+            yield a, q
 
 
 def bfs(

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from sl3.sim.world import World
 
 
-@dataclass
+@dataclass(slots=True)
 class Attempt:
     """One action being checked: the world, the action, the pose it is checked from (None = the agent's own,
     whose view the world caches) and the objects the preconditions found."""

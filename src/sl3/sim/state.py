@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -71,7 +72,8 @@ class ObjectKind:
 
 
 class ObjectKinds:
-    """ObjectKind per class name, built on first use from VAL_RECEPTACLE_OBJECTS (constants.json)."""
+    """ObjectKind per class name, built on first use from VAL_RECEPTACLE_OBJECTS (constants.json).
+    Use `ObjectKinds.of(table)`, which shares one instance between the worlds of the same table."""
 
     def __init__(self, val_receptacle_objects: Mapping[str, Iterable[str]]) -> None:
         self.accepts: dict[str, frozenset[str]] = {k: frozenset(v) for k, v in val_receptacle_objects.items()}
@@ -82,6 +84,16 @@ class ObjectKinds:
         if kind is None:
             kind = self._kinds[cls] = ObjectKind.of(cls, self.accepts)
         return kind
+
+    @staticmethod
+    def of(val_receptacle_objects: Mapping[str, Iterable[str]]) -> ObjectKinds:
+        # one World per episode: sharing the kinds saves rebuilding them for every reset
+        return _shared_kinds(tuple((k, tuple(v)) for k, v in val_receptacle_objects.items()))
+
+
+@lru_cache(maxsize=8)
+def _shared_kinds(table: tuple[tuple[str, tuple[str, ...]], ...]) -> ObjectKinds:
+    return ObjectKinds(dict(table))
 
 
 @dataclass
@@ -96,6 +108,11 @@ class Obj:
     pos: np.ndarray  # (3,) origin (x, y, z)
     points: np.ndarray  # (M, 3)
     kind: ObjectKind
+    # copied from the kind at construction: the observation reads them for every listed object
+    receptacle: bool = field(init=False)
+    openable: bool = field(init=False)
+    toggleable: bool = field(init=False)
+    sliceable: bool = field(init=False)
     is_open: bool = False
     is_on: bool = False
     is_sliced: bool = False
@@ -107,21 +124,11 @@ class Obj:
     parent: int | None = None
     contents: list[int] = field(default_factory=list)
 
-    @property
-    def receptacle(self) -> bool:
-        return self.kind.receptacle
-
-    @property
-    def openable(self) -> bool:
-        return self.kind.openable
-
-    @property
-    def toggleable(self) -> bool:
-        return self.kind.toggleable
-
-    @property
-    def sliceable(self) -> bool:
-        return self.kind.pieces is not None
+    def __post_init__(self) -> None:
+        self.receptacle = self.kind.receptacle
+        self.openable = self.kind.openable
+        self.toggleable = self.kind.toggleable
+        self.sliceable = self.kind.pieces is not None
 
     @property
     def shut(self) -> bool:

@@ -70,7 +70,7 @@ class World:
         self.traj = traj
         self.vis_dist = float(constants.get("VISIBILITY_DISTANCE", VISIBILITY_DISTANCE))
         self.cam_offset = float(constants.get("CAMERA_HEIGHT_OFFSET", CAMERA_HEIGHT_OFFSET))
-        self.kinds = ObjectKinds(constants["VAL_RECEPTACLE_OBJECTS"])
+        self.kinds = ObjectKinds.of(constants["VAL_RECEPTACLE_OBJECTS"])
         self.accepts: dict[str, frozenset[str]] = self.kinds.accepts
         self.objects: list[Obj] = []
         self.by_id: dict[str, int] = {}
