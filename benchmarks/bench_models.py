@@ -17,7 +17,8 @@ import time
 
 import torch
 
-from sl3.alfred.language import ActionSpec
+from sl3.domain import ActionSpec
+from sl3.domains.alfred_language import AlfredLanguage
 from sl3.sim.observation import MAX_OBJECTS, OBJECT_FEATURES, STATE_FEATURES
 from sl3.models import (
     BackboneConfig,
@@ -78,7 +79,7 @@ def bench(kind: str, modes: list[str], batch: int, steps: int, score_reps: int) 
     out["controller_train_plans_per_s"] = _train_rate(ctrl, lambda: ctrl.loss(goals, plans), batch, steps)
     for mode in modes:
         cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBJECT_FEATURES, state_dim=STATE_FEATURES)
-        ex = Executor(cfg, texts=texts, specs=SPECS)
+        ex = Executor(cfg, texts=texts, specs=SPECS, language=AlfredLanguage())
         out[f"executor_{mode}_params"] = count_parameters(ex)
         segs = [_actions(int(torch.randint(3, 15, (1,), generator=g)), g) for _ in range(batch)]
         obs = [_obs(len(s) + 1, g) for s in segs]

@@ -159,3 +159,21 @@ def test_compact_actions_round_trip(tmp_path):
         assert codec.parse(CompactActionCodec(vocab).step_tokens(s)) == s
     assert codec.parse((codec.stop_id,)) is None
     assert codec.step_tokens(ActionSpec("PickupObject", "NoSuchThing")) == (ActionVocab.UNK,)
+
+
+def test_batched_decoding_equals_one_segment_at_a_time(t5_dir):
+    ex = _executor("compact", "tiny", t5_dir)  # text mode decodes one segment at a time anyway
+    obs = [synthetic_obs(2 + i, 20 + i, k_max=3 + i) for i in range(3)]  # different lengths and object counts
+    descs = [DESCS[i % 2] for i in range(3)]
+    assert ex.decode_segments(descs, obs, max_steps=5) == [ex.decode_segment(d, o, max_steps=5) for d, o in zip(descs, obs)]
+
+
+def test_score_chunks_respect_the_token_budget():
+    from sl3.models.executor.scoring import plan_chunks
+
+    jobs = [(k, j) for k in range(4) for j in range(2)]
+    lens = {0: 5, 1: 4, 2: 3, 3: 1}
+    chunks = plan_chunks(jobs, lens, max_tokens=9)
+    assert [job for c in chunks for job in c] == jobs  # every job once, in order
+    assert all(len(c) == 1 or len(c) * max(lens[k] for k, _ in c) <= 9 for c in chunks)
+    assert plan_chunks(jobs[:1], lens, max_tokens=1) == [jobs[:1]]  # an oversized window still gets its chunk
