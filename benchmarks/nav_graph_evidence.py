@@ -76,8 +76,8 @@ def online_figures(run: Path, split: str, data_dir: Path, limit: int, lib: Scene
         sub = online.online_subtasks(agent, env, demos)
         trajs, goals = [d.trajectory for d in demos], [d.goal for d in demos]
         e2e = online.end_to_end(agent, env, trajs, goals)
-        planner = Agent(agent.variant, agent.controller, agent.executor, use_planner=True)
-        e2e_p = online.end_to_end(planner, env, trajs, goals) if agent.variant == "sl3" else None
+        planner = Agent(agent.policy, use_planner=True)
+        e2e_p = None if agent.policy.flat else online.end_to_end(planner, env, trajs, goals)
     return {"online_type_mean": sub["type_mean"], "online_pooled": sub["mean"],
             "GoTo": sub["by_type"].get("GoTo"), "skipped_expert_prefix_failed": sub["skipped_expert_prefix_failed"],
             "end_to_end": e2e["success_rate"], "end_to_end_planner": None if e2e_p is None else e2e_p["success_rate"]}

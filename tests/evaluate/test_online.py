@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 
 from sl3.alfred.language import ActionSpec, is_navigation_description
+from sl3.policies.sl3 import SL3Policy
 from sl3.evaluate.agent import Agent, run_executor
 from sl3.evaluate.online import MAX_FAILS, end_to_end, online_subtasks
 from sl3.evaluate.runner import eval_demos
@@ -73,7 +74,7 @@ def test_perfect_policy_succeeds_online_and_end_to_end(setting: tuple[Any, list[
     env, demos = setting
     solved = 0
     for d in demos:
-        agent = Agent("sl3", ScriptController(d.num_segments), ExpertExecutor(_segments(d)))
+        agent = Agent(SL3Policy(controller=ScriptController(d.num_segments), executor=ExpertExecutor(_segments(d))))
         sub = online_subtasks(agent, env, [d], max_steps=100)
         e2e = end_to_end(agent, env, [d.trajectory], [d.goal])
         if sub["skipped_expert_prefix_failed"] or not e2e["success_rate"]["rate"]:
@@ -91,7 +92,7 @@ def test_perfect_policy_succeeds_online_and_end_to_end(setting: tuple[Any, list[
 def test_useless_policy_fails_and_alfreds_fail_limit_ends_episodes(setting: tuple[Any, list[Any]]) -> None:
     env, demos = setting
     d = demos[0]
-    agent = Agent("sl3", ScriptController(d.num_segments), UselessExecutor())
+    agent = Agent(SL3Policy(controller=ScriptController(d.num_segments), executor=UselessExecutor()))
     sub = online_subtasks(agent, env, [d], max_steps=100)
     assert sub["mean"]["rate"] == 0.0 and sub["max_fails"] == MAX_FAILS == 10
     e2e = end_to_end(agent, env, [d.trajectory], [d.goal], max_steps=1000, max_subtask_steps=100)
@@ -116,7 +117,7 @@ def test_run_executor_stops_at_the_fail_limit(setting: tuple[Any, list[Any]]) ->
 def test_planner_steps_are_recognised_whatever_the_case() -> None:
     assert is_navigation_description("Go to the desk") and is_navigation_description("go to the  side table")
     assert is_navigation_description("FIND THE APPLE") and not is_navigation_description("pick up the apple")
-    agent = Agent("sl3", None, None, use_planner=True)
+    agent = Agent(SL3Policy(controller=None, executor=None), use_planner=True)
     assert agent.is_planner_step("go to the side table") and not agent.is_planner_step("turn on the lamp.")
 
 
@@ -128,6 +129,6 @@ def test_episodes_whose_goal_holds_at_the_start_are_not_scored(data_dir: Path, s
     env, _ = setting
     t = next(t for t in load_split(data_dir, "valid_seen").trajectories if t.task_id == "trial_T20190909_051800_233558")
     assert env.reset(options={"trajectory": t})[1]["goal_satisfied"]
-    agent = Agent("sl3", ScriptController(2), UselessExecutor())
+    agent = Agent(SL3Policy(controller=ScriptController(2), executor=UselessExecutor()))
     res = end_to_end(agent, env, [t], ["put a watch on the side table"])
     assert res["skipped_goal_at_start"] == 1 and res["success_rate"] == {"rate": None, "n": 0} and not res["episodes"]
