@@ -12,6 +12,7 @@ from typing import Any
 
 from sl3.alfred.data import LoadResult, RawRecord, validate_records
 from sl3.errors import DataError
+from sl3.io import atomic_write
 
 
 def find_json_root(official_dir: Path) -> Path:
@@ -119,17 +120,19 @@ def convert(official_dir: Path | str, out_dir: Path | str, splits: list[str] | N
     out.mkdir(parents=True, exist_ok=True)
     counts: dict[str, int] = {}
     for split in splits or official_splits(Path(official_dir)):
-        n = 0
-        tmp = out / f"{split}.jsonl.gz.tmp"
-        with gzip.open(tmp, "wt", encoding="utf-8") as f:
-            for where, obj, err in iter_official(Path(official_dir), split):
-                if obj is None:
-                    rule, detail = err or ("bad_shape", "")
-                    raise DataError(f"{where}: {rule}: {detail}")
-                f.write(json.dumps(obj, separators=(",", ":")) + "\n")
-                n += 1
-        tmp.replace(out / f"{split}.jsonl.gz")
-        counts[split] = n
+        n = [0]
+
+        def write(tmp: Path, split: str = split, n: list[int] = n) -> None:
+            with gzip.open(tmp, "wt", encoding="utf-8") as f:
+                for where, obj, err in iter_official(Path(official_dir), split):
+                    if obj is None:
+                        rule, detail = err or ("bad_shape", "")
+                        raise DataError(f"{where}: {rule}: {detail}")
+                    f.write(json.dumps(obj, separators=(",", ":")) + "\n")
+                    n[0] += 1
+
+        atomic_write(out / f"{split}.jsonl.gz", write)
+        counts[split] = n[0]
     if layouts_from is not None:
         src = Path(layouts_from)
         if (src / "layouts").is_dir():

@@ -1,4 +1,4 @@
-"""Evaluation metrics, computed from plain predictions (DESIGN.md §5). Models are run elsewhere.
+"""Evaluation metrics, computed from plain predictions (docs/design.md §5). Models are run elsewhere.
 
 - plan accuracy: the controller's greedy plan against the gold subtask sequence, exact match per step and
   per whole plan (after the navigation abstraction), and the same at the level of skills;

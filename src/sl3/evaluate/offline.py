@@ -1,4 +1,4 @@
-"""Offline evaluation (DESIGN.md §5; paper Table 3): subtask accuracy, plan accuracy, segmentation.
+"""Offline evaluation (docs/design.md §5; paper Table 3): subtask accuracy, plan accuracy, segmentation.
 
 - offline subtask accuracy: for each gold subtask of a held-out demo, pi_E is given that subtask's
   description from pi_C (teacher-forced on the gold plan prefix) and the gold observations, decodes greedily

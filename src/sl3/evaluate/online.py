@@ -1,4 +1,4 @@
-"""Online evaluation in the simulator (DESIGN.md §5; paper Table 2).
+"""Online evaluation in the simulator (docs/design.md §5; paper Table 2).
 
 - subtask success (Table 2a's protocol): the expert acts up to subtask k, then the agent (pi_C's description
   for step k, teacher-forced on the gold plan prefix, executed by pi_E) acts until STOP, a step limit or

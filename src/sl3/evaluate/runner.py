@@ -1,4 +1,4 @@
-"""`evaluate_run`: every figure of DESIGN.md §5 for one trained run on one split."""
+"""`evaluate_run`: every figure of docs/design.md §5 for one trained run on one split."""
 
 from __future__ import annotations
 
@@ -105,7 +105,7 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
             out["segmentation"] = {"note": f"{cfg.algorithm.policy} does not segment"}
     env = None
     if any(s in sections for s in ("online", "end_to_end", "end_to_end_planner")):
-        from sl3.sim.world import AlfredEnv
+        from sl3.sim.env import AlfredEnv
 
         env = AlfredEnv(data_dir, max_steps=1000)
     if "online" in sections:

@@ -1,7 +1,7 @@
 """Expert replay: validate the simulator against ALFRED's experts and write the observation cache.
 
 `replay_split` replays every expert trajectory of a split in the symbolic world and reports the fraction
-whose every action succeeded and whose goal holds at the end (DESIGN.md §3 "validation"), per task type,
+whose every action succeeded and whose goal holds at the end (docs/design.md §3 "validation"), per task type,
 with the failures and their reasons. It also measures the false-accept rate: the fraction of expert
 interactions that would already succeed from the pose at the start of the navigation subgoal before them
 (ALFRED's agent had to walk there, so a faithful world refuses most of them).
@@ -36,6 +36,7 @@ from sl3.sim.actions import to_act
 from sl3.sim.geometry import AgentPose
 from sl3.sim.scene import SceneLibrary
 from sl3.sim.tasks import goal_satisfied
+from sl3.io import atomic_write
 from sl3.sim.world import World
 
 CACHE_VERSION = 1
@@ -217,8 +218,7 @@ def write_observation_cache(path: Path | str, split: str, results: Sequence[Traj
         "object_features": ob.OBJECT_FEATURES,
         "state_features": ob.STATE_FEATURES,
     }
-    np.savez_compressed(
-        path,
+    arrays = dict(
         task_ids=np.asarray([r.task_id for r in res]),
         step_offsets=step_off,
         state=np.concatenate(states) if states else np.zeros((0, ob.COMPACT_STATE), np.float32),
@@ -227,7 +227,7 @@ def write_observation_cache(path: Path | str, split: str, results: Sequence[Traj
         obj_rows=np.concatenate(rows) if rows else np.zeros((0, ob.COMPACT_OBJECT), np.float32),
         meta=np.asarray(json.dumps(meta)),
     )
-    return path
+    return atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
 
 
 class ObservationCache(Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]):

@@ -1,4 +1,4 @@
-"""Floor-plan reconstruction for the symbolic ALFRED simulator (DESIGN.md §3).
+"""Floor-plan reconstruction for the symbolic ALFRED simulator (docs/design.md §3).
 
 What ALFRED's data tells us about a floor plan, gathered once per floor plan and cached:
 
@@ -25,7 +25,6 @@ from __future__ import annotations
 import gzip
 import hashlib
 import json
-import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +36,7 @@ from sl3.alfred.constants import CLASS_HEIGHT, FLOOR_LEVEL, GRID, MOTIONS
 from sl3.alfred.data import load_constants, load_layout
 from sl3.alfred.language import object_class
 from sl3.alfred.records import Trajectory
+from sl3.io import atomic_write, cache_dir
 from sl3.sim.geometry import AgentPose, step_pose
 
 __all__ = [
@@ -231,13 +231,6 @@ def scenes_from_trajectories(
 
 
 # ----------------------------------------------------------------------------------------------- caching
-def _cache_dir() -> Path:
-    base = os.environ.get("SL3_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "sl3"
-    )
-    return Path(base)
-
-
 def _data_key(data_dir: Path) -> str:
     h = hashlib.sha1(f"v{CACHE_VERSION}".encode())
     for p in sorted(data_dir.glob("*.jsonl.gz")) + [data_dir / "constants.json"]:
@@ -305,7 +298,7 @@ class SceneLibrary:
     def _load(self) -> dict[str, FloorPlanScene]:
         if self._scenes is not None:
             return self._scenes
-        path = _cache_dir() / f"scenes-{_data_key(self.data_dir)}.json.gz"
+        path = cache_dir() / f"scenes-{_data_key(self.data_dir)}.json.gz"
         if path.exists():
             try:
                 with gzip.open(path, "rt", encoding="utf-8") as f:
@@ -326,10 +319,13 @@ class SceneLibrary:
         self._scenes = build_scenes(self.data_dir, records())
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{os.getpid()}")
-            with gzip.open(tmp, "wt", encoding="utf-8") as f:
-                json.dump([_to_json(s) for s in self._scenes.values()], f)
-            os.replace(tmp, path)
+            scenes = [_to_json(sc) for sc in self._scenes.values()]
+
+            def write(tmp: Path) -> None:
+                with gzip.open(tmp, "wt", encoding="utf-8") as f:
+                    json.dump(scenes, f)
+
+            atomic_write(path, write)
         except OSError:
             pass  # caching is an optimisation only
         return self._scenes

@@ -1,4 +1,4 @@
-"""Goal conditions of ALFRED's 7 task types and conditions of its subgoals (DESIGN.md §3, §5).
+"""Goal conditions of ALFRED's 7 task types and conditions of its subgoals (docs/design.md §3, §5).
 
 Goals follow ALFRED's goal definitions (alfred/env/tasks.py), read from pddl_params:
 - pick_and_place_simple: an object of class object_target (its slice when object_sliced) in a parent_target;

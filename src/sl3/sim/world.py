@@ -1,4 +1,4 @@
-"""A symbolic ALFRED simulator (DESIGN.md §3): one episode's world state and its 12 low-level actions.
+"""A symbolic ALFRED simulator (docs/design.md §3): one episode's world state and its 12 low-level actions.
 
 `World` holds the state (agent pose, objects, containment, object states) and answers what the camera
 sees; what the actions do is the rule table of sl3.sim.rules (preconditions) and sl3.sim.effects

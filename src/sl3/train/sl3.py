@@ -272,7 +272,7 @@ class SL3Trainer:
             "q", self.log, self.world, phase)
 
     def log_segmentation(self, phase: str) -> None:
-        """Segmentation accuracy against gold (DESIGN.md §5): the evidence that latent inference works."""
+        """Segmentation accuracy against gold (docs/design.md §5): the evidence that latent inference works."""
         d = self.data
         groups = {
             "unannotated": [x for x in d.train_demos if x.demo_id not in d.annotated_ids],
