@@ -4,7 +4,8 @@ Public API (see docs/models.md):
 - configs: BackboneConfig, ControllerConfig, ExecutorConfig, ProposalConfig;
 - Controller (goal -> plan), Executor (description + observations -> actions / STOP; DP segment scores),
   Proposal (goal + segment actions -> description); each has save_pretrained / from_pretrained;
-- Observations, ActionVocab, END_OF_PLAN.
+  the executor and the proposal model take the domain's action language (``language=``);
+- Observations (from sl3.domain), ActionVocab, END_OF_PLAN.
 """
 
 from sl3.models.actions import ActionVocab, actions_to_text
