@@ -1,4 +1,4 @@
-"""Segmentation metrics against the gold ALFRED segmentation (DESIGN.md section 5).
+"""Segmentation metrics against the gold ALFRED segmentation (docs/design.md §5).
 
 A segmentation of n actions is given by its boundaries: the sorted action indices 0 < i < n where a
 new segment starts (the segmentations file's `boundaries`). Metrics, aggregated over demos:

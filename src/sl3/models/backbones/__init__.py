@@ -1,4 +1,4 @@
-"""Encoder-decoder backbones behind one interface (DESIGN.md section 4; paper section 4 "Modeling details").
+"""Encoder-decoder backbones behind one interface (docs/design.md §4; paper section 4 "Modeling details").
 
 - `base`: the interface (``Backbone``, ``Memory``; shapes documented there);
 - `tiny`: ``TinyBackbone`` (from scratch, word-level tokenizer, immutable ``TinyCache``);

@@ -193,7 +193,7 @@ class Decoding(ExecutorModel):
     def decode_segment(
         self, description: str, observations: Any, max_steps: int | None = None
     ) -> list[ActionSpec | None]:
-        """Greedy actions until STOP given the gold observations (offline evaluation, DESIGN.md section 5).
+        """Greedy actions until STOP given the gold observations (offline evaluation, docs/design.md §5).
 
         Step t sees observation t (the last one once the observations run out). The list ends early with
         None when a step's text parses to no action; it has ``max_steps`` entries when STOP never came.
