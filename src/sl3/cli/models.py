@@ -37,18 +37,20 @@ def _render(result: dict[str, Any]) -> str:
 
 
 def _info(args) -> int:
-    from sl3.alfred.language import ActionSpec
     from sl3.cli import emit
+    from sl3.domain import ActionSpec
+    from sl3.domains.alfred import alfred_observation_spec
+    from sl3.domains.alfred_language import AlfredLanguage
     from sl3.models import BackboneConfig, Controller, ControllerConfig, Executor, ExecutorConfig, count_parameters
-    from sl3.models.config import resolve_obs_dims
 
     bb = BackboneConfig(kind=args.backbone, pretrained=not args.no_pretrained)
     texts = ["put a washed apple in the fridge", "go to the sink"]
     result: dict[str, Any] = {"backbone": args.backbone, "pretrained": bb.pretrained}
     result["controller_params"] = count_parameters(Controller(ControllerConfig(backbone=bb), texts=texts))
     for mode in ("compact", "text"):
-        cfg = resolve_obs_dims(ExecutorConfig(backbone=bb, action_mode=mode))
-        ex = Executor(cfg, texts=texts, specs=[ActionSpec("MoveAhead")])
+        spec = alfred_observation_spec()
+        cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=spec.obs_dim, state_dim=spec.state_dim)
+        ex = Executor(cfg, texts=texts, specs=[ActionSpec("MoveAhead")], language=AlfredLanguage())
         result[f"executor_{mode}_params"] = count_parameters(ex)
         result["observation_encoder_params"] = count_parameters(ex.obs_encoder)
     emit(result, args.json, _render)
@@ -57,6 +59,7 @@ def _info(args) -> int:
 
 def _show(args) -> int:
     from sl3.cli import emit
+    from sl3.domains.alfred_language import AlfredLanguage
     from sl3.models import Controller, Executor, Proposal, count_parameters
 
     d = Path(args.dir)
@@ -67,7 +70,9 @@ def _show(args) -> int:
     classes = {c.__name__: c for c in (Controller, Executor, Proposal)}
     if meta.get("model") not in classes:
         raise DataError(f"{d / 'config.json'}: unknown model class {meta.get('model')!r}")
-    model = classes[meta["model"]].from_pretrained(d)
+    cls = classes[meta["model"]]
+    # the language of a saved model is its run's domain; `sl3 models show` is ALFRED's
+    model = cls.from_pretrained(d) if cls is Controller else cls.from_pretrained(d, language=AlfredLanguage())
     result = {"model": meta["model"], "params": count_parameters(model), "config": meta["config"]}
     emit(result, args.json, _render)
     return 0

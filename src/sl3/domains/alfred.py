@@ -84,6 +84,11 @@ def _width(x: Any) -> int:
     return int(x) if isinstance(x, int) else len(x)
 
 
+def alfred_observation_spec() -> ObservationSpec:
+    """F and S of the simulator's observation tensors (`sl3.sim.observation`)."""
+    return ObservationSpec(obs_dim=_width(ob.OBJECT_FEATURES), state_dim=_width(ob.STATE_FEATURES))
+
+
 class AlfredDomain:
     """`sl3.domain.Domain` for ALFRED: demonstrations of a data directory, simulator observations.
 
@@ -96,8 +101,7 @@ class AlfredDomain:
         self._data_arg = None if data_dir is None else str(data_dir)
         self.data_dir = resolve_data_dir(self._data_arg)
         self.language = AlfredLanguage()
-        self.observation_spec = ObservationSpec(obs_dim=_width(ob.OBJECT_FEATURES),
-                                                state_dim=_width(ob.STATE_FEATURES))
+        self.observation_spec = alfred_observation_spec()
 
     def settings(self) -> dict[str, Any]:
         return {"data_dir": self._data_arg}
