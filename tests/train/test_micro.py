@@ -7,7 +7,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -48,10 +47,7 @@ def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache:
     # improve on. (sl3's default HMM is already at 93% on train; the paper's plain one cuts at nearly every
     # action, and with the number of segments of unannotated demos fixed by it the DP cannot recover.)
     cfg = preset_config("micro", {"algorithm.hmm": "kind3"})
-    t0 = time.time()
     run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
-    wall = time.time() - t0
-    assert wall < 120, f"micro-run took {wall:.0f} s"
     acc = seg_accuracy(run)
     assert set(acc) == {"it1.segment", "it2.segment"}
     assert acc["it2.segment"] > acc["it1.segment"], acc

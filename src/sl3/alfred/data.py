@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import gzip
 import json
-import sys
+import logging
 import zlib
 from collections import Counter
 from collections.abc import Iterator
@@ -29,6 +29,8 @@ from sl3.alfred.records import (
 )
 from sl3.alfred.validate import Problem, check_annotations, check_trajectory
 from sl3.errors import DataError
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "Annotation",
@@ -169,9 +171,9 @@ def load_split(
     result = validate_records(gen(), strict=strict)
     if verbose and result.problems:
         for p in result.problems[:20]:
-            print(f"warning: {p}", file=sys.stderr)
+            log.warning("warning: %s", p)
         if len(result.problems) > 20:
-            print(f"warning: ... and {len(result.problems) - 20} more", file=sys.stderr)
+            log.warning("warning: ... and %d more", len(result.problems) - 20)
     return result
 
 

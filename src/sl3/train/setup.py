@@ -133,7 +133,3 @@ def torch_seed(seed: int) -> None:
     import torch
 
     torch.manual_seed(seed)
-
-
-def save_policy(policy: Policy, run_dir: Path) -> None:
-    policy.save(run_dir)

@@ -44,7 +44,7 @@ from sl3.train.examples import (
 from sl3.train.fit import FitSettings, fit
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
 from sl3.train.seeding import phase_seed, seed_everything
-from sl3.train.setup import RunData, save_policy
+from sl3.train.setup import RunData
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +97,7 @@ class SL3Trainer:
                 order = [d.demo_id for d in self.data.all_demos if d.demo_id in self.segs]
                 write_segmentations(self.seg_path(phase), (self.segs[i] for i in order))
             if wrote_models:
-                save_policy(self.policy, self.run_dir)
+                self.policy.save(self.run_dir)
             state.done.append(phase)
             state.save(self.run_dir)
         barrier(self.world)

@@ -17,7 +17,7 @@ from sl3.train.examples import PlanExample, SegmentExample
 from sl3.train.fit import FitSettings, fit
 from sl3.train.likelihoods import controller_ll, executor_ll
 from sl3.train.seeding import phase_seed, seed_everything
-from sl3.train.setup import RunData, save_policy
+from sl3.train.setup import RunData
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +64,7 @@ class WholeDemoTrainer:
         fit(pol.executor, executor_ll(d.store), train, dev, self.settings(seed + 2, cfg.optim.max_epochs),
             "pi_E", self.log, self.world, phase)
         if self.world.is_main:
-            save_policy(pol, self.run_dir)
+            pol.save(self.run_dir)
             state.done.append(phase)
             state.save(self.run_dir)
         barrier(self.world)
