@@ -5,7 +5,7 @@ wherever results are written; commands that print figures take `--json` and then
 object on stdout (logs and progress go to stderr). Exit code 0 on success, 2 for bad input or usage,
 1 for anything else.
 
-Each package contributes its verbs through a `register(subparsers)` function in its own `cli` module.
+Each verb group is a module of this package with a `register(subparsers)` function.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 
 from sl3.errors import DataError, UsageError
 
-# (module, attribute) of each verb group's register function; imported lazily so that `sl3 data`
+# The verb groups; each module imports its heavy dependencies inside its handlers, so that `sl3 data`
 # does not pay for importing torch.
 _COMMAND_MODULES: tuple[str, ...] = (
     "sl3.cli.data",
@@ -42,13 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
     for name in _COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name:  # that verb group is not built yet
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(name).register(sub)
     return parser
 
 
