@@ -1,0 +1,176 @@
+"""The rung "gold plan + planner + expert interactions": how far the navigation planner alone is from the
+expert (issue 12; a rung of the evaluation ladder below the learned agents).
+
+For each episode, from the initial state, subgoal by subgoal:
+- GotoLocation: the planner, aimed at the next subgoal's object by class only (the classes of the gold
+  plan's next subgoal, never its instance ids or the trajectory's target poses);
+- an interaction subgoal: the expert's own low-level actions, navigation ones (LookDown, ...) as they
+  are, interactions at class level and re-resolved to an instance the simulator sees (`resolve_instance`).
+Success: the task's goal holds at the end (`sl3.sim.tasks.goal_satisfied`). With the expert's own
+navigation instead of a planner this is the expert replay (99.2% of valid_seen, docs/simulator.md), so
+what the rung loses is the planner's poses.
+
+Two planners are wired: "target" (sl3.sim.nav_target.plan_to_target, the planner of paper §4) and
+"visible" (sl3.sim.planner.plan_to_object: the first pose where any instance of the GotoLocation's own
+class is in view, the planner before issue 12), so both are measured by the same code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from sl3.alfred.constants import NAVIGATION_ACTIONS
+from sl3.alfred.language import class_from_arg, object_class
+from sl3.alfred.records import Subgoal, Trajectory
+from sl3.evaluate.metrics import Rate
+from sl3.sim.actions import Act
+from sl3.sim.nav_target import NavTarget, plan_to_target
+from sl3.sim.planner import plan_to_object
+from sl3.sim.state import Obj
+from sl3.sim.tasks import goal_satisfied, subgoal_classes
+from sl3.sim.world import World
+
+PLANNERS = ("target", "visible")
+MAX_FAILS = 10  # ALFRED's evaluation rule, as in sl3.evaluate.online
+
+
+@dataclass
+class GoldEpisode:
+    task_id: str
+    task_type: str
+    success: bool
+    goal_at_start: bool
+    failed_actions: int
+    steps: int
+    first_failure: str | None  # "subgoal k Action: reason" of the first refused or unplannable step
+
+
+def next_target(subgoals: Sequence[Subgoal], k: int) -> NavTarget | None:
+    """The planner's target for GotoLocation subgoal k: the classes of subgoal k+1 (class level only), the
+    place subgoal k itself names as where a pickup's object is to be found."""
+    if k + 1 >= len(subgoals):
+        return None
+    nxt = subgoals[k + 1]
+    location = class_from_arg(subgoals[k].args[0]) if subgoals[k].args else None
+    obj, rec = subgoal_classes(nxt)
+    if nxt.action == "PutObject":
+        return NavTarget("PutObject", obj, rec)
+    return NavTarget(nxt.action, obj, location if location != obj else None)
+
+
+def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | None,
+                     prefer_in: str | None) -> Act:
+    """The expert's class-level interaction as an Act on instances the simulator sees.
+
+    Object: for PutObject the held object; otherwise, among the instances of its class on which the action
+    is legal from the agent's pose (World.check: visible, and e.g. closed for OpenObject, on for
+    ToggleObjectOff), one inside/on `prefer_in` (the receptacle class the gold subgoal names) first, then
+    the nearest to the camera. Receptacle: the nearest instance of its class where the put is legal.
+    When none is legal the class name is passed, so the world's own resolution gives the refusal reason.
+    """
+    view = world.view()
+
+    def pick(cands: list[Obj], make: Callable[[Obj], Act]) -> Act | None:
+        legal = [o for o in cands if world.check(make(o))[0] == ""]
+        if not legal:
+            return None
+        return make(min(legal, key=lambda o: (not _inside(world, o, prefer_in), float(view.dist[o.idx]))))
+
+    objs = [o for o in world.objects if o.cls == cls and not o.removed]
+    if action == "PutObject":
+        held = world.held_object()
+        if held is None:
+            return Act(action, cls, rec_cls)
+        recs = [o for o in world.objects if o.cls == rec_cls and not o.removed]
+        got = pick(recs, lambda r: Act(action, held.object_id, r.object_id))
+        return got or Act(action, held.object_id, rec_cls)
+    return pick(objs, lambda o: Act(action, o.object_id)) or Act(action, cls)
+
+
+def _inside(world: World, o: Obj, cls: str | None) -> bool:
+    return cls is not None and any(a.cls == cls for a in world.ancestors(o))
+
+
+def _plan(world: World, subgoals: Sequence[Subgoal], k: int, planner: str) -> list[str] | None:
+    if planner == "target":
+        target = next_target(subgoals, k)
+        if target is not None:
+            return plan_to_target(world, target)
+    cls = class_from_arg(subgoals[k].args[0]) if subgoals[k].args else ""
+    return plan_to_object(world, cls)
+
+
+def gold_episode(world: World, traj: Trajectory, planner: str = "target",
+                 max_fails: int | None = MAX_FAILS) -> GoldEpisode:
+    """One episode of the rung in `world` (fresh from its initial state)."""
+    if planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+    at_start = goal_satisfied(world)
+    subgoals = traj.subgoals
+    fails = steps = 0
+    first: str | None = None
+    for k, sg in enumerate(subgoals):
+        if sg.action == "GotoLocation":
+            path = _plan(world, subgoals, k, planner)
+            if path is None:
+                first = first or f"subgoal {k} GotoLocation: no reachable pose"
+                continue
+            acts: list[Act] = [Act(a) for a in path]
+        else:
+            # resolved one at a time: each interaction sees the state the previous one left
+            for a in (a for a in traj.low_actions if a.high_idx == k):
+                act = _expert_act(world, a.action, a.object_id, a.receptacle_id, sg)
+                ok, reason = _step(world, act)
+                steps += 1
+                if not ok:
+                    fails += 1
+                    first = first or f"subgoal {k} {a.action}: {reason}"
+                if max_fails is not None and fails >= max_fails:
+                    break
+            if max_fails is not None and fails >= max_fails:
+                break
+            continue
+        for act in acts:
+            ok, reason = _step(world, act)
+            steps += 1
+            if not ok:
+                fails += 1
+                first = first or f"subgoal {k} {act.action}: {reason}"
+    return GoldEpisode(traj.task_id, traj.task_type, goal_satisfied(world), at_start, fails, steps, first)
+
+
+def _expert_act(world: World, action: str, object_id: str | None, receptacle_id: str | None, sg: Subgoal) -> Act:
+    """An expert low action at class level, re-resolved (navigation actions as they are)."""
+    if action in NAVIGATION_ACTIONS:
+        return Act(action)
+    cls = object_class(object_id) if object_id else None
+    rec = object_class(receptacle_id) if receptacle_id else None
+    crec = sg.planner_action.get("coordinateReceptacleObjectId")
+    prefer = crec[0] if isinstance(crec, (list, tuple)) and crec and isinstance(crec[0], str) else None
+    return resolve_instance(world, action, cls, rec, prefer)
+
+
+def _step(world: World, act: Act) -> tuple[bool, str]:
+    ok, reason, _, _ = world.apply(act)
+    return ok, reason
+
+
+def gold_rung(trajectories: Sequence[Trajectory], make_world: Callable[[Trajectory], World],
+              planners: Sequence[str] = PLANNERS, max_fails: int | None = MAX_FAILS) -> dict[str, Any]:
+    """The rung over episodes for each planner: {planner: {"success_rate": {rate, n}, by_task_type,
+    goal_at_start, "episodes": [...]}}. Every episode is scored, including the few whose goal holds at the
+    start (counted under `goal_at_start`), so the figure compares directly with the expert replay's."""
+    out: dict[str, Any] = {}
+    for planner in planners:
+        rate, by_type, eps = Rate(), {}, []
+        for t in trajectories:
+            ep = gold_episode(make_world(t), t, planner, max_fails)
+            rate.add(ep.success)
+            by_type.setdefault(t.task_type, Rate()).add(ep.success)
+            eps.append(ep.__dict__)
+        out[planner] = {"success_rate": rate.to_json(),
+                        "by_task_type": {k: v.to_json() for k, v in sorted(by_type.items())},
+                        "goal_at_start": sum(e["goal_at_start"] for e in eps), "episodes": eps}
+    return out

@@ -1,0 +1,238 @@
+"""The planner the paper's (SL)^3+planner means (§4: navigation "executed by a planner with ground-truth
+environment information"): go to where the NEXT plan step can be carried out, as ALFRED's experts do.
+
+ALFRED's experts end each GotoLocation leg at a pose from which the next subgoal's object can be acted on.
+`plan_to_target` does the same with the ground-truth map and the current object positions only (never an
+episode's expert actions or its planner target poses):
+
+1. the object acted on: the next step's receptacle for PutObject, the appliance for Heat (Microwave), Cool
+   (Fridge) and Clean (SinkBasin, with a Faucet in view), else its object. Among the instances of that
+   class, those inside/on the step's receptacle class come first (for a pickup: the place the GotoLocation
+   step names, "go to the counter" then "pick up the apple"), then all others;
+2. the goal poses: the object is in view (sl3.sim.geometry) at an expert-like horizontal distance, bearing
+   and elevation (the bands below), and the step's first interaction is legal there by the world's own
+   rules (`World.check`: PickupObject / PutObject / ToggleObjectOn / SliceObject on that instance, or
+   OpenObject on the closed container it is in or is);
+3. the shortest path (BFS over cell and rotation, then the tilt) to such a pose; when no pose in the bands
+   is legal, the legal pose nearest the bands; when none is legal, None.
+
+The bands are train's expert figures, measured by `benchmarks/expert_nav_poses.py --split train --limit
+1500` (4,778 legs; docs/evaluation.md): horizontal distance to the acted-on object's nearest in-view point
+q05 0.40 m, median 0.67, q95 1.12 (pickupables 0.38 / 0.64 / 1.02, static receptacles 0.41 / 0.72 / 1.18);
+|bearing| median 7.7 deg, q95 32.7; elevation (positive = below the view centre) q05 -12.0, median 0.0,
+q95 15.6: the experts tilt the camera so that the object sits at the centre of the view.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sl3.alfred.constants import HALF_FOV, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP
+from sl3.sim.actions import Act
+from sl3.sim.geometry import EPS, AgentPose, project
+from sl3.sim.planner import successors
+from sl3.sim.state import Obj
+from sl3.sim.world import World
+
+# train's expert leg ends (benchmarks/expert_nav_poses.py, figures in the module docstring): the central
+# 90% of each measure
+DIST_BAND = (0.40, 1.20)  # metres; q05 of all legs, q95 of the static receptacles'
+BEARING_MAX = 33.0  # |bearing| q95, degrees
+ELEVATION_BAND = (-12.0, 16.0)  # q05, q95, degrees
+DIST_MEDIAN = 0.67
+# an expert-like pose is scored by its deviation from the medians in units of the bands' half widths
+_SCALE = (0.4, 20.0, 14.0)  # distance (m), bearing (deg), elevation (deg)
+
+# the appliance a state-change step is done with (ALFRED's Heat/Cool/Clean subgoals)
+APPLIANCE = {"HeatObject": "Microwave", "CoolObject": "Fridge", "CleanObject": "SinkBasin"}
+_HORIZONS = tuple(range(HORIZON_MIN, HORIZON_MAX + 1, HORIZON_STEP))
+_MOVES = ("MoveAhead", "RotateLeft", "RotateRight")
+
+
+@dataclass(frozen=True)
+class NavTarget:
+    """What the next plan step acts on, at class level.
+
+    kind: the next step's subgoal type (a high_pddl action: PickupObject, PutObject, HeatObject, ...), or
+    None when unknown (then the planner goes to see `object_class` itself at an expert-like pose);
+    object_class: the object the step names; receptacle_class: where the step puts it (PutObject), or
+    where the object is to be found (a pickup after "go to the X": X).
+    """
+
+    kind: str | None
+    object_class: str
+    receptacle_class: str | None = None
+
+    @property
+    def acted_class(self) -> str:
+        """The class of the object the step's first interaction is on."""
+        if self.kind == "PutObject" and self.receptacle_class:
+            return self.receptacle_class
+        return APPLIANCE.get(self.kind or "", self.object_class)
+
+
+# ------------------------------------------------------------------------------------------ instances
+def candidate_tiers(world: World, target: NavTarget) -> list[list[Obj]]:
+    """The instances the step may act on, best first: inside/on the named receptacle, then the others."""
+    cls = target.acted_class
+    objs = [o for o in world.objects if o.cls == cls and not o.removed and o.idx != world.held]
+    if target.kind in ("PutObject", *APPLIANCE) or not target.receptacle_class:
+        return [objs] if objs else []
+    inside = [o for o in objs if any(a.cls == target.receptacle_class for a in world.ancestors(o))]
+    rest = [o for o in objs if o not in inside]
+    return [t for t in (inside, rest) if t]
+
+
+def _shut_container(world: World, o: Obj) -> Obj | None:
+    """The outermost-first closed container hiding o, if any (the expert opens it before acting)."""
+    for a in world.ancestors(o):
+        if a.shut:
+            return a
+    return None
+
+
+def interaction_legal(world: World, target: NavTarget, o: Obj, pose: AgentPose) -> bool:
+    """Whether the step's first interaction on instance o is legal from pose by the world's rules.
+
+    The hand is what it is now: a pickup while holding something, a slice without a knife or a put with
+    an empty hand cannot be legal, so for those the object's visibility is what is tested (the rules'
+    own visibility precondition, through OpenObject / PickupObject on it)."""
+
+    def ok(act: Act, allowed: Iterable[str] = ()) -> bool:
+        reason = world.check(act, pose)[0]
+        return reason == "" or any(reason.startswith(a) for a in allowed)
+
+    held = world.held_object()
+    if target.kind == "CleanObject":
+        faucet = any(f.cls == "Faucet" and ok(Act("ToggleObjectOn", f.object_id), ("", f"{f.object_id} is already on"))
+                     for f in world.objects)  # fmt: skip
+        if not faucet:
+            return False
+    if o.static or target.kind in ("PutObject", *APPLIANCE):
+        if o.shut:
+            return ok(Act("OpenObject", o.object_id))
+        if held is not None and target.kind in ("PutObject", "CleanObject", "HeatObject", "CoolObject"):
+            return ok(Act("PutObject", held.object_id, o.object_id))
+        if o.toggleable:
+            return ok(Act("ToggleObjectOff" if o.is_on else "ToggleObjectOn", o.object_id))
+        if o.openable:
+            return ok(Act("CloseObject" if o.is_open else "OpenObject", o.object_id))
+        return bool(world.view(pose).visible[o.idx])
+    box = _shut_container(world, o)
+    if box is not None:  # open it first; o must then be in view from the same pose
+        return ok(Act("OpenObject", box.object_id)) and _in_view_geometrically(world, o, pose)
+    if target.kind == "SliceObject":
+        return ok(Act("SliceObject", o.object_id), ("slicing needs a knife in hand",))
+    if target.kind == "ToggleObject" and o.toggleable:
+        return ok(Act("ToggleObjectOff" if o.is_on else "ToggleObjectOn", o.object_id))
+    return ok(Act("PickupObject", o.object_id), ("hand is not empty", f"{o.cls} is not pickupable"))
+
+
+def _in_view_geometrically(world: World, o: Obj, pose: AgentPose) -> bool:
+    hd, b, e = project(world.points_of(o), world.camera(pose), pose)
+    return bool(np.any((hd <= world.vis_dist + EPS) & (np.abs(b) <= HALF_FOV + EPS) & (np.abs(e) <= HALF_FOV + EPS)))
+
+
+# ------------------------------------------------------------------------------------------ search
+State = tuple[int, int, int]  # (ix, iz, rotation)
+
+
+def reachable(world: World, start: AgentPose) -> tuple[dict[State, tuple[State | None, str]], dict[State, int]]:
+    """BFS over (cell, rotation) with MoveAhead / RotateLeft / RotateRight (the tilt is independent of
+    them, so a pose's distance is this one plus |horizon change| / 15): state -> (parent, action) and
+    state -> number of actions from the start."""
+    nav = world.scene.navigable
+    s0 = (start.ix, start.iz, start.rotation)
+    parent: dict[State, tuple[State | None, str]] = {s0: (None, "")}
+    q: deque[tuple[int, State]] = deque([(0, s0)])
+    dist = {s0: 0}
+    while q:
+        d, s = q.popleft()
+        for a, p in successors(AgentPose(s[0], s[1], s[2], 0), nav):
+            if a not in _MOVES:
+                continue
+            t = (p.ix, p.iz, p.rotation)
+            if t not in parent:
+                parent[t] = (s, a)
+                dist[t] = d + 1
+                q.append((d + 1, t))
+    return parent, dist
+
+
+def _path(parent: dict[State, tuple[State | None, str]], state: State, h0: int, h: int) -> list[str]:
+    acts: list[str] = []
+    cur = state
+    while parent[cur][0] is not None:
+        prev, a = parent[cur]
+        acts.append(a)
+        cur = prev
+    acts.reverse()
+    tilt = "LookDown" if h > h0 else "LookUp"
+    return acts + [tilt] * (abs(h - h0) // HORIZON_STEP)
+
+
+@dataclass(frozen=True)
+class _Pose:
+    cost: int  # navigation actions from the start
+    deviation: float  # distance from the experts' medians (in band units)
+    in_band: bool
+    state: State
+    horizon: int
+    obj: int
+
+
+def _poses_for(world: World, o: Obj, dist: dict[State, int], h0: int) -> list[_Pose]:
+    """Every reachable pose from which some point of o is in view, with its cost and expert-likeness
+    (geometry of o's nearest in-view point, as World.view measures it)."""
+    pts = world.points_of(o)
+    out: list[_Pose] = []
+    cam_y = world.agent_y + world.cam_offset
+    states = [s for s in dist if min(np.hypot(pts[:, 0] - s[0] * 0.25, pts[:, 2] - s[1] * 0.25)) <= world.vis_dist + EPS]
+    for s in states:
+        base = AgentPose(s[0], s[1], s[2], 0)
+        cam = np.array([base.x, cam_y, base.z])
+        hd, bearing, elev0 = project(pts, cam, base)
+        for h in _HORIZONS:
+            elev = elev0 - h
+            inview = (hd <= world.vis_dist + EPS) & (np.abs(bearing) <= HALF_FOV + EPS) & (np.abs(elev) <= HALF_FOV + EPS)
+            if not inview.any():
+                continue
+            k = int(np.argmin(np.where(inview, hd, np.inf)))
+            d, b, e = float(hd[k]), float(bearing[k]), float(elev[k])
+            band = (DIST_BAND[0] <= d <= DIST_BAND[1] and abs(b) <= BEARING_MAX
+                    and ELEVATION_BAND[0] <= e <= ELEVATION_BAND[1])  # fmt: skip
+            dev = abs(d - DIST_MEDIAN) / _SCALE[0] + abs(b) / _SCALE[1] + abs(e) / _SCALE[2]
+            out.append(_Pose(dist[s] + abs(h - h0) // HORIZON_STEP, dev, band, s, h, o.idx))
+    return out
+
+
+def plan_to_target(world: World, target: NavTarget, start: AgentPose | None = None,
+                   max_checks: int = 400) -> list[str] | None:
+    """Navigation actions to an expert-like pose from which the next step's first interaction is legal
+    (module docstring), or None when no reachable pose allows it."""
+    start = start or world.pose
+    parent, dist = reachable(world, start)
+    for tier in candidate_tiers(world, target):
+        poses = [p for o in tier for p in _poses_for(world, o, dist, start.horizon)]
+        # shortest first among the expert-like poses, then the others nearest the experts' figures
+        ordered = sorted((p for p in poses if p.in_band), key=lambda p: (p.cost, p.deviation))
+        ordered += sorted((p for p in poses if not p.in_band), key=lambda p: (p.deviation, p.cost))
+        for p in ordered[:max_checks]:
+            pose = AgentPose(p.state[0], p.state[1], p.state[2], p.horizon)
+            if interaction_legal(world, target, world.objects[p.obj], pose):
+                return _path(parent, p.state, start.horizon, p.horizon)
+    return None
+
+
+def target_from_classes(kind: str | None, classes: Sequence[str], location: str | None = None) -> NavTarget | None:
+    """A NavTarget from a step's kind and the classes it names in order (object first, then receptacle);
+    `location` is the class the navigation step itself names, where a pickup's object is looked for."""
+    if not classes:
+        return None
+    if kind == "PutObject":
+        return NavTarget(kind, classes[0], classes[1] if len(classes) > 1 else location)
+    return NavTarget(kind, classes[0], location if location != classes[0] else None)
