@@ -29,3 +29,49 @@ def test_variants_are_compared_only_in_the_registry() -> None:
     hits = [f"{p.relative_to(SRC)}:{i}" for p in SRC.rglob("*.py") if "policies" not in p.parts
             for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
     assert not hits, f"variant string checks outside sl3.policies: {hits}"
+
+
+def _runtime_imports() -> dict[str, set[str]]:
+    """module -> the sl3 modules it imports at run time (function-local imports included, imports under
+    `if TYPE_CHECKING:` left out)."""
+    import ast
+
+    mods: dict[str, set[str]] = {}
+    for f in SRC.rglob("*.py"):
+        name = ".".join(f.relative_to(SRC.parent).with_suffix("").parts).removesuffix(".__init__")
+        tree = ast.parse(f.read_text())
+        typing_only = {id(m) for n in ast.walk(tree) if isinstance(n, ast.If) and "TYPE_CHECKING" in ast.dump(n.test)
+                       for m in ast.walk(n)}
+        out: set[str] = set()
+        for n in ast.walk(tree):
+            if id(n) in typing_only:
+                continue
+            if isinstance(n, ast.ImportFrom) and n.module and n.module.startswith("sl3"):
+                out |= {n.module} | {f"{n.module}.{a.name}" for a in n.names}
+            elif isinstance(n, ast.Import):
+                out |= {a.name for a in n.names if a.name.startswith("sl3")}
+        mods[name] = out
+    return {m: {x for x in deps if x in mods and x != m} for m, deps in mods.items()}
+
+
+def test_no_import_cycle_between_modules() -> None:
+    # stricter than the layers: no two modules import each other even through function-local imports
+    graph = _runtime_imports()
+    state: dict[str, int] = {}
+    cycles: list[list[str]] = []
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for d in sorted(graph[m]):
+            if state.get(d) == 1:
+                cycles.append(path[path.index(d):] + [d] if d in path else [m, d])
+            elif d not in state:
+                visit(d, path + [d])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    # a package's __init__ re-exporting its modules is not a cycle of the design
+    real = [c for c in cycles if not all(c[0].startswith(x) or x.startswith(c[0]) for x in c)]
+    assert not real, f"import cycles: {real}"

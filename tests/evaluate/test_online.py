@@ -59,7 +59,7 @@ class UselessExecutor:
 
 @pytest.fixture(scope="module")
 def setting(data_dir: Path) -> tuple[Any, list[Any]]:
-    from sl3.sim.world import AlfredEnv
+    from sl3.sim.env import AlfredEnv
 
     demos = eval_demos(data_dir, "valid_seen", 6, False)
     return AlfredEnv(data_dir, max_steps=1000), demos

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sl3.alfred.language import ActionSpec, action_spec
-from sl3.sim.world import AlfredEnv, to_act
+from sl3.sim.env import AlfredEnv
+from sl3.sim.world import to_act
 from tests.sim.test_sim_support import by_type, library, samples, world
 
 

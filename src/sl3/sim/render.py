@@ -108,7 +108,7 @@ def save_episode_gif(
     """Replay `actions` (default: the expert's) from the world's current state and write an animated GIF."""
     from PIL import Image
 
-    from sl3.sim.world import to_act
+    from sl3.sim.actions import to_act
 
     acts = list(actions) if actions is not None else list(traj.low_actions)
     frames = [Image.fromarray(render_state(world, f"{traj.task_type}: start"))]

@@ -36,8 +36,7 @@ from sl3.sim.rules import RULES
 from sl3.sim.scene import FloorPlanScene, grid_index, parse_object_id
 from sl3.sim.state import Obj, ObjectKinds
 
-# Names callers imported from this module before the split (the environment is loaded on first use, as
-# sl3.sim.env imports this module).
+# Names callers imported from this module before the split (the environment is sl3.sim.env.AlfredEnv).
 __all__ = [
     "GRID",
     "HALF_FOV",
@@ -53,13 +52,6 @@ __all__ = [
     "to_act",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name == "AlfredEnv":
-        from sl3.sim.env import AlfredEnv
-
-        return AlfredEnv
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class World:
