@@ -48,26 +48,51 @@ class GoldEpisode:
 
 
 def next_target(subgoals: Sequence[Subgoal], k: int) -> NavTarget | None:
-    """The planner's target for GotoLocation subgoal k: the classes of subgoal k+1 (class level only), the
-    place subgoal k itself names as where a pickup's object is to be found."""
+    """The planner's target for GotoLocation subgoal k from the classes of subgoal k+1 (class level only):
+    its object, and its receptacle (PutObject) or where its object is to be found: the place subgoal k
+    names ("go to the counter"), or where it names the object itself ("go to the apple"), the class of the
+    receptacle ALFRED's PDDL gives for the object (coordinateReceptacleObjectId: "slice the apple" in the
+    pot it was put in, not any apple)."""
     if k + 1 >= len(subgoals):
         return None
-    nxt = subgoals[k + 1]
-    location = class_from_arg(subgoals[k].args[0]) if subgoals[k].args else None
-    obj, rec = subgoal_classes(nxt)
-    if nxt.action == "PutObject":
+    return step_target(subgoals[k + 1], class_from_arg(subgoals[k].args[0]) if subgoals[k].args else None)
+
+
+def step_target(sg: Subgoal, location: str | None = None) -> NavTarget:
+    """What interaction subgoal sg acts on, at class level (see next_target)."""
+    obj, rec = subgoal_classes(sg)
+    if sg.action == "PutObject":
         return NavTarget("PutObject", obj, rec)
-    return NavTarget(nxt.action, obj, location if location != obj else None)
+    if location == obj or location is None:
+        location = _class_of(sg.planner_action.get("coordinateReceptacleObjectId"))
+    return NavTarget(sg.action, obj, location if location != obj else None)
+
+
+def _class_of(ref: Any) -> str | None:
+    """The class of a planner_action reference: an objectId string or a (class, coordinates) pair."""
+    if isinstance(ref, str):
+        return object_class(ref)
+    if isinstance(ref, (list, tuple)) and ref and isinstance(ref[0], str):
+        return ref[0]
+    return None
+
+
+def then_target(subgoals: Sequence[Subgoal], k: int) -> NavTarget | None:
+    """The subgoal after the next one, when no GotoLocation comes between (done from the same pose)."""
+    if k + 2 < len(subgoals) and subgoals[k + 2].action not in ("GotoLocation", "NoOp"):
+        return step_target(subgoals[k + 2])
+    return None
 
 
 def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | None,
-                     prefer_in: str | None) -> Act:
+                     prefer_in: str | None, prefer_holding: str | None = None) -> Act:
     """The expert's class-level interaction as an Act on instances the simulator sees.
 
     Object: for PutObject the held object; otherwise, among the instances of its class on which the action
     is legal from the agent's pose (World.check: visible, and e.g. closed for OpenObject, on for
-    ToggleObjectOff), one inside/on `prefer_in` (the receptacle class the gold subgoal names) first, then
-    the nearest to the camera. Receptacle: the nearest instance of its class where the put is legal.
+    ToggleObjectOff), first one that holds an object of class `prefer_holding` (the subgoal's object: the
+    cabinet the cloth is in, not the nearest cabinet), then one inside/on `prefer_in` (the receptacle class
+    the gold subgoal names), then the nearest to the camera. Receptacle: the nearest instance of its class where the put is legal.
     When none is legal the class name is passed, so the world's own resolution gives the refusal reason.
     """
     view = world.view()
@@ -76,7 +101,8 @@ def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | 
         legal = [o for o in cands if world.check(make(o))[0] == ""]
         if not legal:
             return None
-        return make(min(legal, key=lambda o: (not _inside(world, o, prefer_in), float(view.dist[o.idx]))))
+        return make(min(legal, key=lambda o: (not _holds(world, o, prefer_holding), not _inside(world, o, prefer_in),
+                                              float(view.dist[o.idx]))))
 
     objs = [o for o in world.objects if o.cls == cls and not o.removed]
     if action == "PutObject":
@@ -89,6 +115,17 @@ def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | 
     return pick(objs, lambda o: Act(action, o.object_id)) or Act(action, cls)
 
 
+def _holds(world: World, o: Obj, cls: str | None) -> bool:
+    """Whether o contains (at any depth) an object of class cls."""
+    stack = list(o.contents)
+    while cls is not None and stack:
+        c = world.objects[stack.pop()]
+        if c.cls == cls and not c.removed:
+            return True
+        stack.extend(c.contents)
+    return False
+
+
 def _inside(world: World, o: Obj, cls: str | None) -> bool:
     return cls is not None and any(a.cls == cls for a in world.ancestors(o))
 
@@ -97,7 +134,7 @@ def _plan(world: World, subgoals: Sequence[Subgoal], k: int, planner: str) -> li
     if planner == "target":
         target = next_target(subgoals, k)
         if target is not None:
-            return plan_to_target(world, target)
+            return plan_to_target(world, target, then=then_target(subgoals, k))
     cls = class_from_arg(subgoals[k].args[0]) if subgoals[k].args else ""
     return plan_to_object(world, cls)
 
@@ -147,9 +184,8 @@ def _expert_act(world: World, action: str, object_id: str | None, receptacle_id:
         return Act(action)
     cls = object_class(object_id) if object_id else None
     rec = object_class(receptacle_id) if receptacle_id else None
-    crec = sg.planner_action.get("coordinateReceptacleObjectId")
-    prefer = crec[0] if isinstance(crec, (list, tuple)) and crec and isinstance(crec[0], str) else None
-    return resolve_instance(world, action, cls, rec, prefer)
+    prefer = _class_of(sg.planner_action.get("coordinateReceptacleObjectId"))
+    return resolve_instance(world, action, cls, rec, prefer, subgoal_classes(sg)[0] if action == "OpenObject" else None)
 
 
 def _step(world: World, act: Act) -> tuple[bool, str]:

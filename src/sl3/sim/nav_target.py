@@ -80,11 +80,14 @@ def candidate_tiers(world: World, target: NavTarget) -> list[list[Obj]]:
     """The instances the step may act on, best first: inside/on the named receptacle, then the others."""
     cls = target.acted_class
     objs = [o for o in world.objects if o.cls == cls and not o.removed and o.idx != world.held]
-    if target.kind in ("PutObject", *APPLIANCE) or not target.receptacle_class:
+    if target.kind in ("PutObject", *APPLIANCE):
         return [objs] if objs else []
     inside = [o for o in objs if any(a.cls == target.receptacle_class for a in world.ancestors(o))]
-    rest = [o for o in objs if o not in inside]
-    return [t for t in (inside, rest) if t]
+    # an instance in a closed container needs an OpenObject the step may not start with: such instances
+    # come last (ALFRED's experts open a container only where the step's place names it)
+    rest = [o for o in objs if o not in inside and _shut_container(world, o) is None]
+    hidden = [o for o in objs if o not in inside and o not in rest]
+    return [t for t in (inside, rest, hidden) if t]
 
 
 def _shut_container(world: World, o: Obj) -> Obj | None:
@@ -108,7 +111,7 @@ def interaction_legal(world: World, target: NavTarget, o: Obj, pose: AgentPose) 
 
     held = world.held_object()
     if target.kind == "CleanObject":
-        faucet = any(f.cls == "Faucet" and ok(Act("ToggleObjectOn", f.object_id), ("", f"{f.object_id} is already on"))
+        faucet = any(f.cls == "Faucet" and ok(Act("ToggleObjectOn", f.object_id), (f"{f.object_id} is already on",))
                      for f in world.objects)  # fmt: skip
         if not faucet:
             return False
@@ -211,11 +214,25 @@ def _poses_for(world: World, o: Obj, dist: dict[State, int], h0: int) -> list[_P
 
 
 def plan_to_target(world: World, target: NavTarget, start: AgentPose | None = None,
-                   max_checks: int = 400) -> list[str] | None:
+                   then: NavTarget | None = None, max_checks: int = 400) -> list[str] | None:
     """Navigation actions to an expert-like pose from which the next step's first interaction is legal
-    (module docstring), or None when no reachable pose allows it."""
+    (module docstring), or None when no reachable pose allows it.
+
+    then: the step after the next one when no navigation step comes between them (ALFRED's "slice the
+    tomato" then "put the knife in the bin", done from one pose): a pose where its interaction is legal
+    too is preferred (with the hand as it is now), else the next step's alone counts."""
     start = start or world.pose
     parent, dist = reachable(world, start)
+    if then is not None:
+        both = _search(world, target, start, parent, dist, max_checks, then)
+        if both is not None:
+            return both
+    return _search(world, target, start, parent, dist, max_checks, None)
+
+
+def _search(world: World, target: NavTarget, start: AgentPose, parent: dict[State, tuple[State | None, str]],
+            dist: dict[State, int], max_checks: int, then: NavTarget | None) -> list[str] | None:
+    then_objs = [o for tier in candidate_tiers(world, then) for o in tier] if then is not None else []
     for tier in candidate_tiers(world, target):
         poses = [p for o in tier for p in _poses_for(world, o, dist, start.horizon)]
         # shortest first among the expert-like poses, then the others nearest the experts' figures
@@ -223,7 +240,9 @@ def plan_to_target(world: World, target: NavTarget, start: AgentPose | None = No
         ordered += sorted((p for p in poses if not p.in_band), key=lambda p: (p.deviation, p.cost))
         for p in ordered[:max_checks]:
             pose = AgentPose(p.state[0], p.state[1], p.state[2], p.horizon)
-            if interaction_legal(world, target, world.objects[p.obj], pose):
+            if not interaction_legal(world, target, world.objects[p.obj], pose):
+                continue
+            if then is None or any(interaction_legal(world, then, o, pose) for o in then_objs):
                 return _path(parent, p.state, start.horizon, p.horizon)
     return None
 
