@@ -17,16 +17,16 @@ class is in view, the planner before issue 12), so both are measured by the same
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from sl3.alfred.constants import NAVIGATION_ACTIONS
 from sl3.alfred.language import class_from_arg, object_class
-from sl3.alfred.records import Subgoal, Trajectory
+from sl3.alfred.records import LowAction, Subgoal, Trajectory
 from sl3.evaluate.metrics import Rate
 from sl3.sim.actions import Act
-from sl3.sim.nav_target import NavTarget, plan_to_target
+from sl3.sim.nav_target import NavTarget, make_target, plan_to_target, served_basin
 from sl3.sim.planner import plan_to_object
 from sl3.sim.state import Obj
 from sl3.sim.tasks import goal_satisfied, subgoal_classes
@@ -51,21 +51,27 @@ def next_target(subgoals: Sequence[Subgoal], k: int) -> NavTarget | None:
     """The planner's target for GotoLocation subgoal k from the classes of subgoal k+1 (class level only):
     its object, and its receptacle (PutObject) or where its object is to be found: the place subgoal k
     names ("go to the counter"), or where it names the object itself ("go to the apple"), the class of the
-    receptacle ALFRED's PDDL gives for the object (coordinateReceptacleObjectId: "slice the apple" in the
-    pot it was put in, not any apple)."""
+    receptacle ALFRED's PDDL gives for the object (coordinateReceptacleObjectId), else the plan's earlier
+    puts (sl3.sim.nav_target.make_target)."""
     if k + 1 >= len(subgoals):
         return None
-    return step_target(subgoals[k + 1], class_from_arg(subgoals[k].args[0]) if subgoals[k].args else None)
+    return step_target(subgoals, k + 1, class_from_arg(subgoals[k].args[0]) if subgoals[k].args else None)
 
 
-def step_target(sg: Subgoal, location: str | None = None) -> NavTarget:
-    """What interaction subgoal sg acts on, at class level (see next_target)."""
+def step_target(subgoals: Sequence[Subgoal], j: int, location: str | None = None) -> NavTarget:
+    """What interaction subgoal j acts on, at class level (see next_target)."""
+    sg = subgoals[j]
     obj, rec = subgoal_classes(sg)
     if sg.action == "PutObject":
-        return NavTarget("PutObject", obj, rec)
+        return make_target("PutObject", obj, rec)
     if location == obj or location is None:
         location = _class_of(sg.planner_action.get("coordinateReceptacleObjectId"))
-    return NavTarget(sg.action, obj, location if location != obj else None)
+    return make_target(sg.action, obj, location, plan_puts(subgoals[:j]))
+
+
+def plan_puts(subgoals: Sequence[Subgoal]) -> list[tuple[str, str]]:
+    """(object class, receptacle class) of the PutObject subgoals among `subgoals`, in order."""
+    return [(o, r) for o, r in (subgoal_classes(s) for s in subgoals if s.action == "PutObject") if r]
 
 
 def _class_of(ref: Any) -> str | None:
@@ -80,38 +86,42 @@ def _class_of(ref: Any) -> str | None:
 def then_target(subgoals: Sequence[Subgoal], k: int) -> NavTarget | None:
     """The subgoal after the next one, when no GotoLocation comes between (done from the same pose)."""
     if k + 2 < len(subgoals) and subgoals[k + 2].action not in ("GotoLocation", "NoOp"):
-        return step_target(subgoals[k + 2])
+        return step_target(subgoals, k + 2)
     return None
 
 
 def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | None,
-                     prefer_in: str | None, prefer_holding: str | None = None) -> Act:
+                     step: NavTarget | None = None) -> Act:
     """The expert's class-level interaction as an Act on instances the simulator sees.
 
-    Object: for PutObject the held object; otherwise, among the instances of its class on which the action
-    is legal from the agent's pose (World.check: visible, and e.g. closed for OpenObject, on for
-    ToggleObjectOff), first one that holds an object of class `prefer_holding` (the subgoal's object: the
-    cabinet the cloth is in, not the nearest cabinet), then one inside/on `prefer_in` (the receptacle class
-    the gold subgoal names), then the nearest to the camera. Receptacle: the nearest instance of its class where the put is legal.
+    Object: for PutObject the held object. Otherwise the instances of its class on which the action is
+    legal from the agent's pose (World.check: visible, and e.g. closed for OpenObject, on for
+    ToggleObjectOff), ranked: not inside the step's `avoid_class` (already placed there); for OpenObject,
+    one holding the step's object (the cabinet the cloth is in, not the nearest cabinet); inside/on the
+    step's `receptacle_class` (where the step finds its object); then the nearest to the camera.
+    Receptacle: the legal instances of its class, a sink basin some faucet serves first, then the nearest.
     When none is legal the class name is passed, so the world's own resolution gives the refusal reason.
     """
     view = world.view()
+    avoid = step.avoid_class if step is not None and cls == step.object_class else None
+    holding = step.object_class if step is not None and action == "OpenObject" else None
+    place = step.receptacle_class if step is not None and step.kind != "PutObject" else None
+
+    def rank(o: Obj) -> tuple[bool, bool, bool, bool, float]:
+        return (_inside(world, o, avoid), not _holds(world, o, holding), not _inside(world, o, place),
+                o.cls == "SinkBasin" and not served_basin(world, o), float(view.dist[o.idx]))
 
     def pick(cands: list[Obj], make: Callable[[Obj], Act]) -> Act | None:
         legal = [o for o in cands if world.check(make(o))[0] == ""]
-        if not legal:
-            return None
-        return make(min(legal, key=lambda o: (not _holds(world, o, prefer_holding), not _inside(world, o, prefer_in),
-                                              float(view.dist[o.idx]))))
+        return make(min(legal, key=rank)) if legal else None
 
-    objs = [o for o in world.objects if o.cls == cls and not o.removed]
     if action == "PutObject":
         held = world.held_object()
         if held is None:
             return Act(action, cls, rec_cls)
         recs = [o for o in world.objects if o.cls == rec_cls and not o.removed]
-        got = pick(recs, lambda r: Act(action, held.object_id, r.object_id))
-        return got or Act(action, held.object_id, rec_cls)
+        return pick(recs, lambda r: Act(action, held.object_id, r.object_id)) or Act(action, held.object_id, rec_cls)
+    objs = [o for o in world.objects if o.cls == cls and not o.removed]
     return pick(objs, lambda o: Act(action, o.object_id)) or Act(action, cls)
 
 
@@ -130,62 +140,58 @@ def _inside(world: World, o: Obj, cls: str | None) -> bool:
     return cls is not None and any(a.cls == cls for a in world.ancestors(o))
 
 
-def _plan(world: World, subgoals: Sequence[Subgoal], k: int, planner: str) -> list[str] | None:
-    if planner == "target":
-        target = next_target(subgoals, k)
-        if target is not None:
-            return plan_to_target(world, target, then=then_target(subgoals, k))
+def _plan(world: World, subgoals: Sequence[Subgoal], k: int, planner: str,
+          target: NavTarget | None) -> list[str] | None:
+    if planner == "target" and target is not None:
+        return plan_to_target(world, target, then=then_target(subgoals, k))
     cls = class_from_arg(subgoals[k].args[0]) if subgoals[k].args else ""
     return plan_to_object(world, cls)
 
 
 def gold_episode(world: World, traj: Trajectory, planner: str = "target",
                  max_fails: int | None = MAX_FAILS) -> GoldEpisode:
-    """One episode of the rung in `world` (fresh from its initial state)."""
+    """One episode of the rung in `world` (fresh from its initial state); it ends early at the
+    `max_fails`-th refused action (ALFRED's rule)."""
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
     at_start = goal_satisfied(world)
     subgoals = traj.subgoals
     fails = steps = 0
     first: str | None = None
+    step: NavTarget | None = None  # what the current interaction subgoal acts on (class level)
     for k, sg in enumerate(subgoals):
         if sg.action == "GotoLocation":
-            path = _plan(world, subgoals, k, planner)
+            step = next_target(subgoals, k)
+            path = _plan(world, subgoals, k, planner, step)
             if path is None:
                 first = first or f"subgoal {k} GotoLocation: no reachable pose"
                 continue
-            acts: list[Act] = [Act(a) for a in path]
+            acts: Iterable[Act] = (Act(a) for a in path)
         else:
+            if k == 0 or subgoals[k - 1].action != "GotoLocation":
+                step = step_target(subgoals, k)
             # resolved one at a time: each interaction sees the state the previous one left
-            for a in (a for a in traj.low_actions if a.high_idx == k):
-                act = _expert_act(world, a.action, a.object_id, a.receptacle_id, sg)
-                ok, reason = _step(world, act)
-                steps += 1
-                if not ok:
-                    fails += 1
-                    first = first or f"subgoal {k} {a.action}: {reason}"
-                if max_fails is not None and fails >= max_fails:
-                    break
-            if max_fails is not None and fails >= max_fails:
-                break
-            continue
+            acts = (_expert_act(world, a, step) for a in traj.low_actions if a.high_idx == k)
         for act in acts:
             ok, reason = _step(world, act)
             steps += 1
             if not ok:
                 fails += 1
                 first = first or f"subgoal {k} {act.action}: {reason}"
+            if max_fails is not None and fails >= max_fails:
+                break
+        if max_fails is not None and fails >= max_fails:
+            break
     return GoldEpisode(traj.task_id, traj.task_type, goal_satisfied(world), at_start, fails, steps, first)
 
 
-def _expert_act(world: World, action: str, object_id: str | None, receptacle_id: str | None, sg: Subgoal) -> Act:
+def _expert_act(world: World, a: LowAction, step: NavTarget | None) -> Act:
     """An expert low action at class level, re-resolved (navigation actions as they are)."""
-    if action in NAVIGATION_ACTIONS:
-        return Act(action)
-    cls = object_class(object_id) if object_id else None
-    rec = object_class(receptacle_id) if receptacle_id else None
-    prefer = _class_of(sg.planner_action.get("coordinateReceptacleObjectId"))
-    return resolve_instance(world, action, cls, rec, prefer, subgoal_classes(sg)[0] if action == "OpenObject" else None)
+    if a.action in NAVIGATION_ACTIONS:
+        return Act(a.action)
+    cls = object_class(a.object_id) if a.object_id else None
+    rec = object_class(a.receptacle_id) if a.receptacle_id else None
+    return resolve_instance(world, a.action, cls, rec, step)
 
 
 def _step(world: World, act: Act) -> tuple[bool, str]:

@@ -33,6 +33,7 @@ import numpy as np
 
 from sl3.alfred.constants import HALF_FOV, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP
 from sl3.sim.actions import Act
+from sl3.sim.effects import nearest
 from sl3.sim.geometry import EPS, AgentPose, project
 from sl3.sim.planner import successors
 from sl3.sim.state import Obj
@@ -60,12 +61,14 @@ class NavTarget:
     kind: the next step's subgoal type (a high_pddl action: PickupObject, PutObject, HeatObject, ...), or
     None when unknown (then the planner goes to see `object_class` itself at an expert-like pose);
     object_class: the object the step names; receptacle_class: where the step puts it (PutObject), or
-    where the object is to be found (a pickup after "go to the X": X).
+    where the object is to be found (a pickup after "go to the X": X); avoid_class: where the plan has
+    already put an object of this class (a second pickup is for another one, ALFRED's pick_two).
     """
 
     kind: str | None
     object_class: str
     receptacle_class: str | None = None
+    avoid_class: str | None = None  # instances inside/on this class come last (already placed there)
 
     @property
     def acted_class(self) -> str:
@@ -80,14 +83,30 @@ def candidate_tiers(world: World, target: NavTarget) -> list[list[Obj]]:
     """The instances the step may act on, best first: inside/on the named receptacle, then the others."""
     cls = target.acted_class
     objs = [o for o in world.objects if o.cls == cls and not o.removed and o.idx != world.held]
+    if target.kind == "CleanObject":
+        # the basin a faucet serves (ALFRED cleans the contents of the basin nearest the faucet turned on)
+        served = [o for o in objs if served_basin(world, o)]
+        return [t for t in (served, [o for o in objs if o not in served]) if t]
     if target.kind in ("PutObject", *APPLIANCE):
         return [objs] if objs else []
-    inside = [o for o in objs if any(a.cls == target.receptacle_class for a in world.ancestors(o))]
+    placed = [o for o in objs if _inside(world, o, target.avoid_class)]
+    objs = [o for o in objs if o not in placed]
+    inside = [o for o in objs if _inside(world, o, target.receptacle_class)]
     # an instance in a closed container needs an OpenObject the step may not start with: such instances
     # come last (ALFRED's experts open a container only where the step's place names it)
     rest = [o for o in objs if o not in inside and _shut_container(world, o) is None]
     hidden = [o for o in objs if o not in inside and o not in rest]
-    return [t for t in (inside, rest, hidden) if t]
+    return [t for t in (inside, rest, hidden, placed) if t]
+
+
+def _inside(world: World, o: Obj, cls: str | None) -> bool:
+    return cls is not None and any(a.cls == cls for a in world.ancestors(o))
+
+
+def served_basin(world: World, basin: Obj) -> bool:
+    """Whether some faucet's nearest basin is this one (sl3.sim.effects.nearest, as cleaning uses it)."""
+    faucet = nearest(world, "Faucet", basin)
+    return faucet is not None and nearest(world, basin.cls, faucet) is basin
 
 
 def _shut_container(world: World, o: Obj) -> Obj | None:
@@ -110,6 +129,9 @@ def interaction_legal(world: World, target: NavTarget, o: Obj, pose: AgentPose) 
         return reason == "" or any(reason.startswith(a) for a in allowed)
 
     held = world.held_object()
+    box = _shut_container(world, o)
+    if box is not None:  # open it first; o must then be in view from the same pose
+        return ok(Act("OpenObject", box.object_id)) and _in_view_geometrically(world, o, pose)
     if target.kind == "CleanObject":
         faucet = any(f.cls == "Faucet" and ok(Act("ToggleObjectOn", f.object_id), (f"{f.object_id} is already on",))
                      for f in world.objects)  # fmt: skip
@@ -125,9 +147,6 @@ def interaction_legal(world: World, target: NavTarget, o: Obj, pose: AgentPose) 
         if o.openable:
             return ok(Act("CloseObject" if o.is_open else "OpenObject", o.object_id))
         return bool(world.view(pose).visible[o.idx])
-    box = _shut_container(world, o)
-    if box is not None:  # open it first; o must then be in view from the same pose
-        return ok(Act("OpenObject", box.object_id)) and _in_view_geometrically(world, o, pose)
     if target.kind == "SliceObject":
         return ok(Act("SliceObject", o.object_id), ("slicing needs a knife in hand",))
     if target.kind == "ToggleObject" and o.toggleable:
@@ -247,11 +266,27 @@ def _search(world: World, target: NavTarget, start: AgentPose, parent: dict[Stat
     return None
 
 
-def target_from_classes(kind: str | None, classes: Sequence[str], location: str | None = None) -> NavTarget | None:
-    """A NavTarget from a step's kind and the classes it names in order (object first, then receptacle);
-    `location` is the class the navigation step itself names, where a pickup's object is looked for."""
-    if not classes:
-        return None
+def placed_in(puts: Sequence[tuple[str, str]], cls: str) -> str | None:
+    """The receptacle class of the plan's last put of an object of class cls ((object, receptacle) pairs
+    in plan order), or None."""
+    for obj, rec in reversed(puts):
+        if obj == cls:
+            return rec
+    return None
+
+
+def make_target(kind: str | None, object_class: str, place: str | None = None,
+                puts: Sequence[tuple[str, str]] = ()) -> NavTarget:
+    """The target of a step of `kind` on `object_class`: `place` is the receptacle for PutObject, else
+    where the object is to be found (the class the navigation step names, when it is not the object
+    itself). `puts` are the plan's earlier puts: a pickup avoids the instances already put somewhere (it is
+    for another one), any other step prefers them where no place is named ("slice the apple" after "put
+    the apple in the pot": that apple)."""
+    if place == object_class:
+        place = None
     if kind == "PutObject":
-        return NavTarget(kind, classes[0], classes[1] if len(classes) > 1 else location)
-    return NavTarget(kind, classes[0], location if location != classes[0] else None)
+        return NavTarget(kind, object_class, place)
+    before = placed_in(puts, object_class)
+    if kind == "PickupObject":
+        return NavTarget(kind, object_class, place, avoid_class=before)
+    return NavTarget(kind, object_class, place or before)
