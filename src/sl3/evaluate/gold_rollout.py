@@ -148,10 +148,11 @@ def _plan(world: World, subgoals: Sequence[Subgoal], k: int, planner: str,
     return plan_to_object(world, cls)
 
 
-def gold_episode(world: World, traj: Trajectory, planner: str = "target",
-                 max_fails: int | None = MAX_FAILS) -> GoldEpisode:
+def gold_episode(world: World, traj: Trajectory, planner: str = "target", max_fails: int | None = MAX_FAILS,
+                 on_leg_end: Callable[[World, NavTarget | None], None] | None = None) -> GoldEpisode:
     """One episode of the rung in `world` (fresh from its initial state); it ends early at the
-    `max_fails`-th refused action (ALFRED's rule)."""
+    `max_fails`-th refused action (ALFRED's rule). `on_leg_end(world, target)` is called where each
+    navigation leg ends (to measure the poses the planner reaches)."""
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
     at_start = goal_satisfied(world)
@@ -182,6 +183,8 @@ def gold_episode(world: World, traj: Trajectory, planner: str = "target",
                 break
         if max_fails is not None and fails >= max_fails:
             break
+        if on_leg_end is not None and sg.action == "GotoLocation":
+            on_leg_end(world, step)
     return GoldEpisode(traj.task_id, traj.task_type, goal_satisfied(world), at_start, fails, steps, first)
 
 

@@ -62,7 +62,9 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
                 continue
             desc = agent.first_description(d.goal, d.descriptions[:k])
             if agent.is_planner_step(desc):
-                ok, _ = _planner_goto(env, desc)
+                # the planner is aimed at the next gold step's object (teacher forcing, as for pi_C)
+                ok, _ = _planner_goto(env, desc, d.descriptions[k + 1] if k + 1 < len(d.descriptions) else None,
+                                      d.descriptions[:k])
                 results.append((sg.action, ok and satisfied(d, k)))
                 continue
             reached = {"ok": False}
@@ -79,17 +81,34 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
     return out
 
 
-def _planner_goto(env: Any, description: str) -> tuple[bool, int]:
-    """Execute a "Find the X" / "Go to the X" step with the shortest-path planner (ground-truth map).
+def _planner_goto(env: Any, description: str, next_description: str | None = None,
+                  plan: Sequence[str] = ()) -> tuple[bool, int]:
+    """Execute a "Find the X" / "Go to the X" step with the planner of paper §4 (ground-truth map and
+    object positions, sl3.sim.nav_target): it goes to an expert-like pose from which the NEXT step's
+    first interaction is legal. The next step is read from `next_description` (its verb and the classes it
+    names); `plan` (the steps so far) gives the earlier puts ("slice the apple" after "put the apple in the
+    pot" means that apple). Without a parsable next step the planner goes to see an X at an expert-like
+    pose; where no such pose is legal, to the first pose that sees an X (sl3.sim.planner.plan_to_object).
 
     Returns (reached, actions the simulator refused)."""
+    from sl3.sim.nav_target import make_target, plan_to_target
     from sl3.sim.planner import plan_to_object
-    from sl3.evaluate.skills import parse_skill
+    from sl3.evaluate.skills import mentioned_objects, parse_skill
 
     skill = parse_skill(description)
     if skill is None or skill.object_class is None:
         return False, 0
-    path = plan_to_object(env.world, skill.object_class)
+    location = skill.object_class
+    nxt = parse_skill(next_description) if next_description else None
+    if nxt is not None and nxt.object_class is not None and nxt.kind != "GotoLocation":
+        named = mentioned_objects(next_description or "")
+        place = (named[1] if len(named) > 1 else location) if nxt.kind == "PutObject" else location
+        target = make_target(nxt.kind, nxt.object_class, place, _plan_puts(plan))
+    else:
+        target = make_target(None, location)
+    path = plan_to_target(env.world, target)
+    if path is None:
+        path = plan_to_object(env.world, location)
     if path is None:
         return False, 0
     for a in path:
@@ -97,6 +116,19 @@ def _planner_goto(env: Any, description: str) -> tuple[bool, int]:
         if not info["success"]:
             return False, 1
     return True, 0
+
+
+def _plan_puts(plan: Sequence[str]) -> list[tuple[str, str]]:
+    """(object class, receptacle class) of the plan's "put the X in the Y" steps, in order."""
+    from sl3.evaluate.skills import mentioned_objects, parse_skill
+
+    out = []
+    for step in plan:
+        sk = parse_skill(step)
+        named = mentioned_objects(step)
+        if sk is not None and sk.kind == "PutObject" and len(named) > 1:
+            out.append((named[0], named[1]))
+    return out
 
 
 def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals: Sequence[str],
@@ -125,13 +157,18 @@ def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals
         fails = 0
         plan: list[str] = []
         done = False
+        pending: str | None = None  # the controller's next step, asked for before a planner step
         for _ in range(MAX_PLAN_LEN):
-            desc = agent.policy.next_description(goal, plan)
+            desc = pending if pending is not None else agent.policy.next_description(goal, plan)
+            pending = None
             if desc is None:
                 break
             plan.append(desc)
             if agent.is_planner_step(desc):
-                fails += _planner_goto(env, desc)[1]
+                # the planner goes where the controller's next step can be done, so ask for that step first
+                # (greedy, so asking again after navigating would give the same one)
+                pending = agent.policy.next_description(goal, plan)
+                fails += _planner_goto(env, desc, pending, plan[:-1])[1]
                 obs = env._obs()
                 steps = env.steps
             else:
