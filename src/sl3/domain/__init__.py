@@ -2,8 +2,8 @@
 
 from sl3.domain.actions import ActionLanguage, ActionSpec
 from sl3.domain.demonstration import Demonstration
-from sl3.domain.interface import Domain
+from sl3.domain.interface import Domain, OnlineDomain
 from sl3.domain.observations import Observations, ObservationSource, ObservationSpec
 
-__all__ = ["ActionLanguage", "ActionSpec", "Demonstration", "Domain", "ObservationSource", "ObservationSpec",
+__all__ = ["ActionLanguage", "ActionSpec", "Demonstration", "Domain", "ObservationSource", "OnlineDomain", "ObservationSpec",
            "Observations"]

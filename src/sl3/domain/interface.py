@@ -40,3 +40,21 @@ class Domain(Protocol):
     def observations(self, demos: Sequence[Demonstration], cache: Path) -> ObservationSource: ...
 
     def settings(self) -> dict[str, Any]: ...
+
+
+@runtime_checkable
+class OnlineDomain(Domain, Protocol):
+    """A domain whose policies can also be evaluated closed loop (paper Table 2).
+
+    - ``make_env(max_steps)``: a gymnasium environment whose reset options name an episode and how many of
+      its expert actions to replay first (the subtask protocol; ALFRED: {"trajectory": t, "expert_steps": n});
+    - ``subtask_satisfied(env, demo, k)``: whether the condition of the demonstration's k-th subtask holds in
+      the env's current state (ALFRED's subgoal tests);
+    - ``goal_satisfied(env)``: whether the episode's goal holds.
+    """
+
+    def make_env(self, max_steps: int = 1000) -> Any: ...
+
+    def subtask_satisfied(self, env: Any, demo: Demonstration, k: int) -> bool: ...
+
+    def goal_satisfied(self, env: Any) -> bool: ...

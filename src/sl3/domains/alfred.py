@@ -113,3 +113,27 @@ class AlfredDomain:
     def observations(self, demos: Sequence[Demonstration], cache: Path) -> ObservationStore:
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         return build_store(trajs.values(), self.data_dir, cache)
+
+    # ------------------------------------------------------------------ online evaluation (OnlineDomain)
+
+    def make_env(self, max_steps: int = 1000) -> Any:
+        """The simulator as a gymnasium env (`sl3.sim.env.AlfredEnv`, id "sl3/ALFRED-v0")."""
+        from sl3.sim.env import AlfredEnv
+
+        return AlfredEnv(self.data_dir, max_steps=max_steps)
+
+    def subtask_satisfied(self, env: Any, demo: Demonstration, k: int, goto_rule: str = "alfred") -> bool:
+        """ALFRED's subgoal test for subgoal k; GotoLocation by ALFRED's own rule (the next subgoal's object
+        in view, within 2 actions of the planner's target pose) or, with goto_rule="visible", any instance
+        of the target class in view (`sl3.sim.tasks`)."""
+        from sl3.sim.tasks import alfred_goto_satisfied, subgoal_satisfied
+
+        sg = demo.trajectory.subgoals[k]
+        if sg.action == "GotoLocation" and goto_rule == "alfred":
+            return alfred_goto_satisfied(env.world, demo.trajectory.subgoals, k)
+        return subgoal_satisfied(env.world, sg)
+
+    def goal_satisfied(self, env: Any) -> bool:
+        from sl3.sim.tasks import goal_satisfied
+
+        return goal_satisfied(env.world)

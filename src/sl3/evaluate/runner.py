@@ -105,9 +105,7 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
             out["segmentation"] = {"note": f"{cfg.algorithm.policy} does not segment"}
     env = None
     if any(s in sections for s in ("online", "end_to_end", "end_to_end_planner")):
-        from sl3.sim.env import AlfredEnv
-
-        env = AlfredEnv(data_dir, max_steps=1000)
+        env = domain.make_env(max_steps=1000)
     if "online" in sections:
         timed("online", lambda: online.online_subtasks(agent, env, demos, max_subtask_steps, max_fails, goto_rule))
     trajs = [d.trajectory for d in demos]

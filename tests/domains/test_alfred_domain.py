@@ -1,0 +1,37 @@
+"""ALFRED as a domain: it satisfies the interface the core sees, and its online hooks agree with the expert."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sl3.domain import Domain, OnlineDomain
+from sl3.domains.alfred import AlfredDomain
+
+
+def test_alfred_domain_implements_the_interface(data_dir: Path, tmp_path: Path) -> None:
+    dom = AlfredDomain(data_dir)
+    assert isinstance(dom, Domain) and isinstance(dom, OnlineDomain)
+    demos = dom.demonstrations("valid_seen")
+    assert demos and all(d.episode_id == d.trajectory.task_id and d.group == d.floor_plan for d in demos)
+    store = dom.observations(demos[:2], tmp_path / "obs.npz")
+    obs = store.demo(demos[0].episode_id)
+    assert obs.obs_feats.shape[-1] == dom.observation_spec.obs_dim
+    assert obs.state_feats.shape[-1] == dom.observation_spec.state_dim
+    assert len(obs) == len(demos[0].actions)  # before each action; STOP reuses the last one (clamped)
+    for spec in {a for d in demos for a in d.actions}:
+        assert dom.language.parse(dom.language.text(spec)) == spec
+
+
+def test_online_hooks_follow_the_expert(data_dir: Path) -> None:
+    dom = AlfredDomain(data_dir)
+    env = dom.make_env(max_steps=1000)
+    d = dom.demonstrations("valid_seen")[0]
+    cuts = [0, *d.gold_boundaries, len(d.actions)]
+    _, info = env.reset(options={"trajectory": d.trajectory})
+    assert not dom.goal_satisfied(env)
+    for k in range(d.num_segments):
+        # replaying the expert through subgoal k makes that subgoal's condition hold
+        env.reset(options={"trajectory": d.trajectory, "expert_steps": cuts[k + 1]})
+        if d.trajectory.subgoals[k].action != "GotoLocation":
+            assert dom.subtask_satisfied(env, d, k), k
+    assert dom.goal_satisfied(env)
