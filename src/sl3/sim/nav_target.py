@@ -13,8 +13,9 @@ episode's expert actions or its planner target poses):
    and elevation (the bands below), and the step's first interaction is legal there by the world's own
    rules (`World.check`: PickupObject / PutObject / ToggleObjectOn / SliceObject on that instance, or
    OpenObject on the closed container it is in or is);
-3. the shortest path (BFS over cell and rotation, then the tilt) to such a pose; when no pose in the bands
-   is legal, the legal pose nearest the bands; when none is legal, None.
+3. among them, the pose minimising deviation from the experts' medians + STEP_WEIGHT x its path length
+   (BFS over cell and rotation, then the tilt), i.e. the expert-like pose, not the band's nearest edge;
+   when no pose in the bands is legal, the legal pose nearest the bands; when none is legal, None.
 
 The bands are train's expert figures, measured by `benchmarks/expert_nav_poses.py --split train --limit
 1500` (4,778 legs; docs/evaluation.md): horizontal distance to the acted-on object's nearest in-view point
@@ -47,6 +48,11 @@ ELEVATION_BAND = (-12.0, 16.0)  # q05, q95, degrees
 DIST_MEDIAN = 0.67
 # an expert-like pose is scored by its deviation from the medians in units of the bands' half widths
 _SCALE = (0.4, 20.0, 14.0)  # distance (m), bearing (deg), elevation (deg)
+# what one navigation action is worth in deviation units: 0.2 spreads the reached poses as the experts'
+# (valid_seen rung, benchmarks/gold_rung.py: median distance 0.76 m, |bearing| 5.0, elevation 0.6, horizon
+# 45/60 on 82% of legs; train experts 0.67 m, 7.7, 0.0, 85%); 0 piles them at the medians (0.72 m, 3.8)
+# and a pure shortest path at the band's far edge (1.08 m, 21.3, horizon 30 on 64%), same success +-1 episode
+STEP_WEIGHT = 0.2
 
 # the appliance a state-change step is done with (ALFRED's Heat/Cool/Clean subgoals)
 APPLIANCE = {"HeatObject": "Microwave", "CoolObject": "Fridge", "CleanObject": "SinkBasin"}
@@ -255,7 +261,7 @@ def _search(world: World, target: NavTarget, start: AgentPose, parent: dict[Stat
     for tier in candidate_tiers(world, target):
         poses = [p for o in tier for p in _poses_for(world, o, dist, start.horizon)]
         # shortest first among the expert-like poses, then the others nearest the experts' figures
-        ordered = sorted((p for p in poses if p.in_band), key=lambda p: (p.cost, p.deviation))
+        ordered = sorted((p for p in poses if p.in_band), key=lambda p: (p.deviation + STEP_WEIGHT * p.cost, p.cost))
         ordered += sorted((p for p in poses if not p.in_band), key=lambda p: (p.deviation, p.cost))
         for p in ordered[:max_checks]:
             pose = AgentPose(p.state[0], p.state[1], p.state[2], p.horizon)

@@ -1,0 +1,106 @@
+"""The rung "gold plan + planner + expert interactions" (issue 12) on real valid_seen episodes, and the
+planner as the (SL)^3+planner agent calls it through the online protocols."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sl3.alfred.language import is_navigation_description
+from sl3.evaluate.agent import Agent
+from sl3.evaluate.gold_rollout import gold_rung, next_target
+from sl3.evaluate.online import end_to_end
+from sl3.evaluate.runner import eval_demos
+from sl3.policies.sl3 import SL3Policy
+
+N_EPISODES = 60  # evenly spaced over valid_seen (grouped by task type, so all 7 are in); all 251: docs/evaluation.md
+
+
+@pytest.fixture(scope="module")
+def library(data_dir: Path) -> Any:
+    from sl3.sim.scene import SceneLibrary
+
+    return SceneLibrary(data_dir)
+
+
+@pytest.fixture(scope="module")
+def episodes(data_dir: Path) -> list[Any]:
+    from sl3.alfred.data import load_split
+
+    trajs = load_split(data_dir, "valid_seen").trajectories
+    return [trajs[round(i * len(trajs) / N_EPISODES)] for i in range(N_EPISODES)]
+
+
+def test_gold_plan_with_the_planner_succeeds_as_the_issue_asks(episodes: list[Any], library: Any) -> None:
+    """>= 75% with the issue-12 planner; the old planner (first pose seeing the class) measured by the same
+    code in the same run stays far below (it stops at the 1.5 m edge with the wrong tilt)."""
+    from sl3.sim.world import World
+
+    res = gold_rung(episodes, lambda t: World(library.for_trajectory(t), t, library.constants))
+    new, old = res["target"]["success_rate"], res["visible"]["success_rate"]
+    assert new["n"] == old["n"] == N_EPISODES
+    assert new["rate"] >= 0.75
+    assert old["rate"] < new["rate"] - 0.3
+    assert len(res["target"]["by_task_type"]) == 7
+
+
+def test_the_planner_target_uses_classes_of_the_next_subgoal(episodes: list[Any]) -> None:
+    t = next(t for t in episodes if t.task_type == "pick_cool_then_place_in_recep")
+    k = next(k for k, sg in enumerate(t.subgoals) if sg.action == "GotoLocation" and t.subgoals[k + 1].action == "CoolObject")
+    target = next_target(t.subgoals, k)
+    assert target is not None and target.kind == "CoolObject" and target.acted_class == "Fridge"
+    assert "|" not in target.object_class  # a class, never an instance id
+
+
+class _GoldController:
+    """pi_C stand-in: the demonstration's gold (navigation-abstracted) step descriptions, then the end."""
+
+    def __init__(self, descriptions: tuple[str, ...]) -> None:
+        self.descriptions = descriptions
+
+    def next_descriptions(self, goals: list[str], prefixes: list[list[str]]) -> list[str]:
+        return [self.descriptions[len(p)] if len(p) < len(self.descriptions) else "" for p in prefixes]
+
+
+class _Out:
+    def __init__(self, action: Any, stop: bool) -> None:
+        self.action, self.stop = action, stop
+
+
+class _ExpertInteractions:
+    """pi_E stand-in for the interaction steps: the expert's class-level actions of the next non-navigation
+    segment (the planner does the navigation steps)."""
+
+    def __init__(self, d: Any) -> None:
+        cuts = [0, *d.gold_boundaries, len(d.actions)]
+        self.segments = [list(d.actions[a:b]) for a, b, desc in zip(cuts, cuts[1:], d.descriptions)
+                         if not is_navigation_description(desc)]  # fmt: skip
+
+    def start(self, description: str) -> list[Any]:
+        return self.segments.pop(0) if self.segments else []
+
+    def step(self, state: list[Any], *obs: Any) -> tuple[_Out, list[Any]]:
+        return (_Out(None, True), state) if not state else (_Out(state[0], False), state[1:])
+
+
+def test_end_to_end_planner_agent_with_gold_steps_solves_most_episodes(data_dir: Path) -> None:
+    """(SL)^3+planner through `end_to_end` (the planner aimed at the controller's next step, asked for
+    before navigating) with gold step texts and the expert's class-level interactions."""
+    from sl3.sim.env import AlfredEnv
+
+    env = AlfredEnv(data_dir, max_steps=1000)
+    demos = eval_demos(data_dir, "valid_seen", 14, False)
+    solved = n = 0
+    for d in demos:
+        agent = Agent(SL3Policy(controller=_GoldController(d.descriptions), executor=_ExpertInteractions(d)),
+                      use_planner=True)
+        e2e = end_to_end(agent, env, [d.trajectory], [d.goal])
+        if e2e["skipped_goal_at_start"]:
+            continue
+        n += 1
+        ep = e2e["episodes"][0]
+        solved += ep["success"]
+        assert ep["plan"] == list(d.descriptions[: len(ep["plan"])])  # the peeked step is executed, once
+    assert n >= 12 and solved >= 0.75 * n, (solved, n)
