@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import IO
 
 from sl3.errors import DataError
+from sl3.io import atomic_write
 
 METHODS = ("hmm", "gold", "dp")
 _KEYS = ("demo_id", "n_actions", "boundaries", "labels", "method")
@@ -137,17 +138,19 @@ def read_segmentations(path: str | Path) -> list[Segmentation]:
 def write_segmentations(path: str | Path, segmentations: Iterable[Segmentation]) -> int:
     """Write records (validated first; ValueError on a bad one), one JSON object a line. Returns the count."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     count = 0
     seen: set[str] = set()
-    tmp = path.with_name(path.name + ".tmp")
-    with _open(tmp, "w", gz=path.suffix == ".gz") as f:
-        for seg in segmentations:
-            validate(seg)
-            if seg.demo_id in seen:
-                raise ValueError(f"duplicate demo_id {seg.demo_id!r}")
-            seen.add(seg.demo_id)
-            f.write(json.dumps(seg.to_json()) + "\n")
-            count += 1
-    tmp.replace(path)  # never leave a half-written file under the final name
+
+    def write(tmp: Path) -> None:
+        nonlocal count
+        with _open(tmp, "w", gz=path.suffix == ".gz") as f:
+            for seg in segmentations:
+                validate(seg)
+                if seg.demo_id in seen:
+                    raise ValueError(f"duplicate demo_id {seg.demo_id!r}")
+                seen.add(seg.demo_id)
+                f.write(json.dumps(seg.to_json()) + "\n")
+                count += 1
+
+    atomic_write(path, write)  # never a half-written file under the final name
     return count
