@@ -100,13 +100,17 @@ def _planner_goto(env: Any, description: str, next_description: str | None = Non
         return False, 0
     location = skill.object_class
     nxt = parse_skill(next_description) if next_description else None
+    path = None
     if nxt is not None and nxt.object_class is not None and nxt.kind != "GotoLocation":
-        named = mentioned_objects(next_description or "")
-        place = (named[1] if len(named) > 1 else location) if nxt.kind == "PutObject" else location
-        target = make_target(nxt.kind, nxt.object_class, place, _plan_puts(plan))
-    else:
-        target = make_target(None, location)
-    path = plan_to_target(env.world, target)
+        # a put happens where the navigation step goes: free text often names the receptacle first ("open
+        # the drawer and place the CD inside"), so the parsed classes' order cannot tell which is which
+        obj = nxt.object_class
+        if nxt.kind == "PutObject" and obj == location:
+            named = [c for c in mentioned_objects(next_description or "") if c != location]
+            obj = named[0] if named else obj
+        path = plan_to_target(env.world, make_target(nxt.kind, obj, location, _plan_puts(plan)))
+    if path is None:  # no next step, or none of its classes can be acted on: see the X, as an expert would
+        path = plan_to_target(env.world, make_target(None, location))
     if path is None:
         path = plan_to_object(env.world, location)
     if path is None:
@@ -123,11 +127,16 @@ def _plan_puts(plan: Sequence[str]) -> list[tuple[str, str]]:
     from sl3.evaluate.skills import mentioned_objects, parse_skill
 
     out = []
-    for step in plan:
+    for i, step in enumerate(plan):
         sk = parse_skill(step)
-        named = mentioned_objects(step)
-        if sk is not None and sk.kind == "PutObject" and len(named) > 1:
-            out.append((named[0], named[1]))
+        if sk is None or sk.kind != "PutObject" or sk.object_class is None:
+            continue
+        # the receptacle: where the navigation step before it went, else the other class the step names
+        before = parse_skill(plan[i - 1]) if i else None
+        rec = before.object_class if before is not None and before.kind == "GotoLocation" else None
+        rec = rec or next((c for c in mentioned_objects(step) if c != sk.object_class), None)
+        if rec is not None and rec != sk.object_class:
+            out.append((sk.object_class, rec))
     return out
 
 
