@@ -131,4 +131,4 @@ def test_episodes_whose_goal_holds_at_the_start_are_not_scored(data_dir: Path, s
     assert env.reset(options={"trajectory": t})[1]["goal_satisfied"]
     agent = Agent(SL3Policy(controller=ScriptController(2), executor=UselessExecutor()))
     res = end_to_end(agent, env, [t], ["put a watch on the side table"])
-    assert res["skipped_goal_at_start"] == 1 and res["success_rate"] == {"rate": None, "n": 0} and not res["episodes"]
+    assert res["skipped_goal_at_start"] == 1 and res["success_rate"] == {"rate": None, "n": 0, "ci95": None} and not res["episodes"]

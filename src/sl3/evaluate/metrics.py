@@ -4,7 +4,7 @@
   per whole plan (after the navigation abstraction), and the same at the level of skills;
 - offline subtask accuracy: a decoded action sequence counts when it equals the gold one exactly (object
   classes compared, not instance ids); per high_pddl type and the mean over subtasks;
-- rates with their episode counts, for the online and end-to-end evaluations.
+- rates with their episode counts and 95% Wilson intervals, for every evaluation.
 """
 
 from __future__ import annotations
@@ -48,9 +48,20 @@ class Rate:
     def value(self) -> float | None:
         return self.successes / self.episodes if self.episodes else None
 
-    def to_json(self) -> dict[str, float | int | None]:
-        v = self.value
-        return {"rate": None if v is None else round(v, 4), "n": self.episodes}
+    def interval(self, confidence: float = 0.95) -> tuple[float, float] | None:
+        """Wilson score interval of the rate (scipy), None without episodes. Wilson rather than the normal
+        approximation because our rates are often near 0 or 1 on tens of episodes."""
+        if not self.episodes:
+            return None
+        from scipy.stats import binomtest
+
+        ci = binomtest(self.successes, self.episodes).proportion_ci(confidence_level=confidence, method="wilson")
+        return float(ci.low), float(ci.high)
+
+    def to_json(self) -> dict[str, Any]:
+        v, ci = self.value, self.interval()
+        return {"rate": None if v is None else round(v, 4), "n": self.episodes,
+                "ci95": None if ci is None else [round(ci[0], 4), round(ci[1], 4)]}
 
 
 def rates_by(pairs: Iterable[tuple[str, bool]]) -> dict[str, Rate]:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sl3.evaluate import paper
+from sl3.evaluate.metrics import type_mean
 from sl3.evaluate.tables import COLUMNS, SUBTASK_HEADER, md_table, pct, subtask_row
 from sl3.policies import policy_class
 from sl3.train.checkpoint import RunState, read_metrics
@@ -136,7 +137,10 @@ def _mean_rate(rs: list[dict[str, Any] | None]) -> dict[str, Any] | None:
     if not rs:
         return None
     vals = [r["rate"] for r in rs]
-    return {"rate": sum(vals) / len(vals), "n": rs[0]["n"], "spread": (max(vals) - min(vals)) if len(vals) > 1 else None}
+    # one seed: keep its Wilson interval; several: the mean and the spread (max - min) over seeds
+    one = len(vals) == 1
+    return {"rate": sum(vals) / len(vals), "n": rs[0]["n"], "ci95": rs[0].get("ci95") if one else None,
+            "spread": None if one else max(vals) - min(vals)}
 
 
 def _timing_lines(results: dict[str, list[dict[str, Any]]], run_dirs: dict[str, Path], wall: float) -> list[str]:
@@ -203,10 +207,14 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
     # Table 3
     rows = []
     for name in first:
-        rows.append([name, pct(_mean_rate([r.get("offline", {}).get("mean") for r in results[name]])),
+        offs = [r.get("offline", {}) for r in results[name]]
+        avg = _mean_rate([type_mean(o["by_type"]) if "by_type" in o else None for o in offs])
+        rows.append([name, pct(avg), pct(_mean_rate([o.get("mean") for o in offs])),
                      _fmt_paper(paper.TABLE_3.get(name))])
     lines += [f"## Table 3 — offline subtask accuracy (%), {split}", "",
-              md_table(["model", "ours (subtasks)", "paper"], rows), ""]
+              "Avg: the mean of the per-type rates, as the paper averages; pooled: over every subtask (GoTo, the "
+              "largest type, dominates it).", "",
+              md_table(["model", "ours Avg (subtasks)", "ours pooled [95% CI] (subtasks)", "paper Avg"], rows), ""]
     off_rows = [subtask_row(n, r.get("offline")) for n, r in first.items()]
     lines += ["Offline accuracy by subtask type (Avg: mean of the per-type rates; All: pooled, as in Table 3 above):",
               "", md_table(SUBTASK_HEADER, off_rows), ""]

@@ -10,9 +10,13 @@ COLUMNS = list(SUBTASK_COLUMNS.values())
 
 
 def pct(r: dict[str, Any] | None) -> str:
+    """'12.3 [8.1–17.9] (n=59)': the rate, its 95% Wilson interval when known, its count (in %)."""
     if not r or r.get("rate") is None:
         return "–"
-    return f"{100 * r['rate']:.1f} (n={r['n']})"
+    ci = r.get("ci95")
+    band = f" [{100 * ci[0]:.1f}–{100 * ci[1]:.1f}]" if ci else ""
+    spread = f" ±{100 * r['spread'] / 2:.1f} over seeds" if r.get("spread") is not None else ""
+    return f"{100 * r['rate']:.1f}{band}{spread} (n={r['n']})"
 
 
 def pct_short(r: dict[str, Any] | None) -> str:
