@@ -31,14 +31,28 @@ def obs_tensors(obs: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.
             torch.as_tensor(obs["state_feats"], dtype=torch.float32))
 
 
+def expert_observations(env: Any, trajectory: Any) -> list[dict[str, Any]]:
+    """The observation before each expert action of `trajectory` in `env` (reset to its start), up to its
+    first action the simulator refuses: what a policy that `forces_prefix` is forced on online."""
+    obs, _ = env.reset(options={"trajectory": trajectory})
+    out = []
+    for a in trajectory.low_actions:
+        out.append(obs)
+        obs, _, _, _, info = env.step(a)
+        if not info["success"]:
+            break  # env.reset(expert_steps=n) past this point raises: such subtasks are never scored
+    return out
+
+
 def run_executor(executor: Any, env: Any, obs: dict[str, Any], description: str, max_steps: int,
                  on_step: Callable[[dict[str, Any]], bool] | None = None,
-                 max_fails: int | None = None) -> tuple[Rollout, dict[str, Any]]:
+                 max_fails: int | None = None, state: Any = None) -> tuple[Rollout, dict[str, Any]]:
     """Roll pi_E out for one description from the env's current state until STOP, an unparsable action,
     `max_steps`, `max_fails` actions refused by the simulator (ALFRED's evaluation ends an episode at
-    its 10th failed action), or `on_step(info)` returning True (e.g. the goal holds). Returns the rollout
-    and the last obs."""
-    state = executor.start(description)
+    its 10th failed action), or `on_step(info)` returning True (e.g. the goal holds). `state`: pi_E's
+    rollout state to continue (`Policy.start_executor`, e.g. forced on the expert prefix); default
+    `executor.start(description)`. Returns the rollout and the last obs."""
+    state = executor.start(description) if state is None else state
     acts: list[ActionSpec] = []
     failed = 0
     for _ in range(max_steps):

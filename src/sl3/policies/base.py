@@ -4,8 +4,9 @@ A policy owns
 - which models it has (`model_names`), how they are sized where the variant differs (`executor_limits`),
   and which training algorithm of `sl3.train.algorithms` fits them (`algorithm`);
 - how it acts: the description pi_E executes for the next step of a goal (`next_description`), teacher
-  forced on a plan prefix or free running on its own previous steps, and whether its executor runs the
-  whole task in one step (`flat`);
+  forced on a plan prefix or free running on its own previous steps, whether its executor runs the
+  whole task in one step (`flat`), and pi_E's state when a subtask starts after an expert prefix
+  (`start_executor`; `forces_prefix`);
 - how it is saved and loaded (`save`, `load`).
 Variants are subclasses registered by name (`sl3.policies.registry`); callers never compare names.
 """
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
-from sl3.domain import ActionLanguage, Demonstration
+from sl3.domain import ActionLanguage, ActionSpec, Demonstration, Observations
 from sl3.errors import UsageError
 from sl3.io import atomic_save_dir
 
@@ -40,6 +41,8 @@ class Policy:
     model_names: ClassVar[tuple[str, ...]]
     algorithm: ClassVar[str]  # key of sl3.train.algorithms.ALGORITHMS
     flat: ClassVar[bool] = False  # the executor acts out the whole task from one description
+    # pi_E continues the whole episode: an expert prefix is forced through its decoder before it acts
+    forces_prefix: ClassVar[bool] = False
     segments: ClassVar[bool] = False  # segments demonstrations (has a DP segmentation to evaluate)
     default_fraction: ClassVar[float] = 0.1  # annotated fraction when none is given
     batch_divisor: ClassVar[int] = 1  # whole-demonstration examples are long: smaller batches
@@ -109,3 +112,12 @@ class Policy:
     def whole_demo_description(self, demo: Demonstration) -> str:
         """A flat policy's executor input for a whole demonstration (training and evaluation alike)."""
         raise NotImplementedError(f"{self.name} is not a flat policy")
+
+    def start_executor(self, description: str, prefix_observations: Observations | None = None,
+                       prefix_actions: Sequence[ActionSpec] = ()) -> Any:
+        """pi_E's rollout state for a subtask that starts after the expert's `prefix_actions` a_1..a_n (with
+        `prefix_observations`, at least n rows, row t the observation before a_t), before its first action.
+
+        (SL)^3's segments are independent (paper eq. 1): pi_E starts fresh on the subtask's own description
+        and the prefix is not read. Policies with `forces_prefix` override this."""
+        return self.executor.start(description)

@@ -5,14 +5,19 @@
 - seq2seq2seq: pi_C trained on the annotated plans, and pi_E mapping the *complete* description sequence
   to the *complete* action sequence (annotated demos only; no alignment, no segmentation).
 Both act through the hierarchical interface with a one-step plan: seq2seq's step is the goal itself,
-seq2seq2seq's the controller's whole plan joined into one text.
+seq2seq2seq's the controller's whole plan joined into one text. A subtask k in the middle of a task
+(ALFRED's subgoal evaluation, online and offline) is the continuation of that one step: the expert's
+actions and observations before it are forced through pi_E's decoder first (`start_executor`), as ALFRED's
+subgoal evaluation runs the expert prefix through its seq2seq model before the model acts.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sl3.domain import Demonstration
+from typing import Any
+
+from sl3.domain import ActionSpec, Demonstration, Observations
 from sl3.policies.base import ExecutorLimits, Policy
 from sl3.policies.registry import register_policy
 
@@ -30,6 +35,7 @@ class FlatPolicy(Policy):
 
     algorithm = "whole_demo"
     flat = True
+    forces_prefix = True
     default_fraction = 1.0
     batch_divisor = 4
     executor_limits = ExecutorLimits(max_description_len=128, max_steps=300)
@@ -44,6 +50,23 @@ class FlatPolicy(Policy):
 
     def first_step(self, goal: str) -> str:
         raise NotImplementedError
+
+    def start_executor(self, description: str, prefix_observations: Observations | None = None,
+                       prefix_actions: Sequence[ActionSpec] = ()) -> Any:
+        """pi_E started on the whole task's `description`, then teacher-forced on the expert prefix: step t
+        feeds observation t and action a_t, exactly as in training on the whole demonstration, so the next
+        step predicts a_{n+1} given a_1..a_n and o_1..o_{n+1}."""
+        state = self.executor.start(description)
+        if not prefix_actions:
+            return state
+        if prefix_observations is None:
+            raise ValueError(f"{len(prefix_actions)} prefix actions but no prefix observations")
+        obs = Observations.coerce(prefix_observations)
+        if len(obs) < len(prefix_actions):
+            raise ValueError(f"{len(prefix_actions)} prefix actions but {len(obs)} prefix observations")
+        for t, a in enumerate(prefix_actions):
+            _, state = self.executor.force(state, obs.obs_feats[t], obs.obs_mask[t], obs.state_feats[t], a)
+        return state
 
 
 @register_policy("seq2seq")

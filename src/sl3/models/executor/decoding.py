@@ -191,16 +191,19 @@ class Decoding(ExecutorModel):
 
     @torch.no_grad()
     def decode_segment(
-        self, description: str, observations: Any, max_steps: int | None = None
+        self, description: str, observations: Any, max_steps: int | None = None,
+        state: ExecutorState | None = None,
     ) -> list[ActionSpec | None]:
         """Greedy actions until STOP given the gold observations (offline evaluation, docs/design.md §5).
 
         Step t sees observation t (the last one once the observations run out). The list ends early with
         None when a step's text parses to no action; it has ``max_steps`` entries when STOP never came.
+        ``state``: continue that rollout (e.g. one teacher-forced on a prefix with `force`) instead of
+        ``start(description)``; it is used up.
         """
         obs = Observations.coerce(observations)
         max_steps = max_steps or self.config.max_steps
-        state = self.start(description)
+        state = self.start(description) if state is None else state
         out: list[ActionSpec | None] = []
         for t in range(max_steps):
             i = min(t, len(obs) - 1)
