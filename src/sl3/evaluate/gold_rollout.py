@@ -63,7 +63,7 @@ def step_target(subgoals: Sequence[Subgoal], j: int, location: str | None = None
     sg = subgoals[j]
     obj, rec = subgoal_classes(sg)
     if sg.action == "PutObject":
-        return make_target("PutObject", obj, rec)
+        return make_target("PutObject", obj, rec, plan_puts(subgoals[:j]))
     if location == obj or location is None:
         location = _class_of(sg.planner_action.get("coordinateReceptacleObjectId"))
     return make_target(sg.action, obj, location, plan_puts(subgoals[:j]))
@@ -99,13 +99,16 @@ def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | 
     ToggleObjectOff), ranked: not inside the step's `avoid_class` (already placed there); for OpenObject,
     one holding the step's object (the cabinet the cloth is in, not the nearest cabinet); inside/on the
     step's `receptacle_class` (where the step finds its object); then the nearest to the camera.
-    Receptacle: the legal instances of its class, a sink basin some faucet serves first, then the nearest.
+    Receptacle: the legal instances of its class, ranked the same way (inside/on the step's
+    `receptacle_in` first), a sink basin some faucet serves first, then the nearest.
     When none is legal the class name is passed, so the world's own resolution gives the refusal reason.
     """
     view = world.view()
     avoid = step.avoid_class if step is not None and cls == step.object_class else None
     holding = step.object_class if step is not None and action == "OpenObject" else None
     place = step.receptacle_class if step is not None and step.kind != "PutObject" else None
+    if action == "PutObject" and step is not None and step.kind == "PutObject":
+        place = step.receptacle_in  # the receptacle the plan put somewhere (the pot on the counter)
 
     def rank(o: Obj) -> tuple[bool, bool, bool, bool, float]:
         return (_inside(world, o, avoid), not _holds(world, o, holding), not _inside(world, o, place),

@@ -68,13 +68,16 @@ class NavTarget:
     None when unknown (then the planner goes to see `object_class` itself at an expert-like pose);
     object_class: the object the step names; receptacle_class: where the step puts it (PutObject), or
     where the object is to be found (a pickup after "go to the X": X); avoid_class: where the plan has
-    already put an object of this class (a second pickup is for another one, ALFRED's pick_two).
+    already put an object of this class (a second pickup is for another one, ALFRED's pick_two);
+    receptacle_in: for a put, where the plan has put the receptacle ("put the pot on the counter", later
+    "put the apple in the pot": that pot).
     """
 
     kind: str | None
     object_class: str
     receptacle_class: str | None = None
     avoid_class: str | None = None  # instances inside/on this class come last (already placed there)
+    receptacle_in: str | None = None  # PutObject: a receptacle inside/on this class first (placed there)
 
     @property
     def acted_class(self) -> str:
@@ -94,7 +97,9 @@ def candidate_tiers(world: World, target: NavTarget) -> list[list[Obj]]:
         served = [o for o in objs if served_basin(world, o)]
         return [t for t in (served, [o for o in objs if o not in served]) if t]
     if target.kind in ("PutObject", *APPLIANCE):
-        return [objs] if objs else []
+        first = [o for o in objs if _inside(world, o, target.receptacle_in)]
+        rest = [o for o in objs if o not in first and _shut_container(world, o) is None]
+        return [t for t in (first, rest, [o for o in objs if o not in first and o not in rest]) if t]
     placed = [o for o in objs if _inside(world, o, target.avoid_class)]
     objs = [o for o in objs if o not in placed]
     inside = [o for o in objs if _inside(world, o, target.receptacle_class)]
@@ -291,7 +296,7 @@ def make_target(kind: str | None, object_class: str, place: str | None = None,
     if place == object_class:
         place = None
     if kind == "PutObject":
-        return NavTarget(kind, object_class, place)
+        return NavTarget(kind, object_class, place, receptacle_in=placed_in(puts, place) if place else None)
     before = placed_in(puts, object_class)
     if kind == "PickupObject":
         return NavTarget(kind, object_class, place, avoid_class=before)
