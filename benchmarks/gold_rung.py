@@ -63,7 +63,7 @@ def main() -> None:
             by_type.setdefault(t.task_type, Rate()).add(ep.success)
             n_goal_at_start += ep.goal_at_start
             if not ep.success:
-                fails[(ep.first_failure or "goal not met").split(":")[0].split(" ", 2)[-1]] += 1
+                fails[ep.first_failure.split(":")[0].split(" ", 2)[-1] if ep.first_failure else "none refused"] += 1
         seen = [x for x in legs if x is not None]
         geo = {name: {f"q{round(q * 100):02d}": round(float(np.quantile([x[i] for x in seen], q)), 3) for q in QS}
                for i, name in enumerate(("dist", "abs_bearing", "elevation"))} if seen else {}  # fmt: skip

@@ -6,9 +6,12 @@ ALFRED's experts end each GotoLocation leg at a pose from which the next subgoal
 episode's expert actions or its planner target poses):
 
 1. the object acted on: the next step's receptacle for PutObject, the appliance for Heat (Microwave), Cool
-   (Fridge) and Clean (SinkBasin, with a Faucet in view), else its object. Among the instances of that
-   class, those inside/on the step's receptacle class come first (for a pickup: the place the GotoLocation
-   step names, "go to the counter" then "pick up the apple"), then all others;
+   (Fridge) and Clean (SinkBasin, with a Faucet in view), else its object. The instances of that class
+   are tried in tiers (`candidate_tiers`): those inside/on the step's receptacle class first (for a
+   pickup: the place the GotoLocation step names, "go to the counter" then "pick up the apple"; for a
+   put: where the plan put the receptacle; for a clean: a basin a faucet serves), then the others not
+   hidden in a closed container, then the hidden ones, and for a pickup last those the plan has already
+   put somewhere (a second pickup is for another one);
 2. the goal poses: the object is in view (sl3.sim.geometry) at an expert-like horizontal distance, bearing
    and elevation (the bands below), and the step's first interaction is legal there by the world's own
    rules (`World.check`: PickupObject / PutObject / ToggleObjectOn / SliceObject on that instance, or
@@ -17,11 +20,12 @@ episode's expert actions or its planner target poses):
    (BFS over cell and rotation, then the tilt), i.e. the expert-like pose, not the band's nearest edge;
    when no pose in the bands is legal, the legal pose nearest the bands; when none is legal, None.
 
-The bands are train's expert figures, measured by `benchmarks/expert_nav_poses.py --split train --limit
-1500` (4,778 legs; docs/evaluation.md): horizontal distance to the acted-on object's nearest in-view point
-q05 0.40 m, median 0.67, q95 1.12 (pickupables 0.38 / 0.64 / 1.02, static receptacles 0.41 / 0.72 / 1.18);
-|bearing| median 7.7 deg, q95 32.7; elevation (positive = below the view centre) q05 -12.0, median 0.0,
-q95 15.6: the experts tilt the camera so that the object sits at the centre of the view.
+The bands are train's expert figures, measured by `benchmarks/expert_nav_poses.py --split train` (all 6,574
+trajectories, 21,042 legs; docs/evaluation.md): horizontal distance to the acted-on object's nearest
+in-view point q05 0.40 m, median 0.675, q95 1.12 (pickupables 0.39 / 0.65 / 1.02, static receptacles
+0.41 / 0.72 / 1.18); |bearing| median 7.7 deg, q95 32.7; elevation (positive = below the view centre)
+q05 -12.0, median -0.05, q95 15.4: the experts tilt the camera so that the object sits at the centre of
+the view (horizon 45 or 60 on 85% of legs, as the object is below the camera).
 """
 
 from __future__ import annotations
@@ -40,8 +44,8 @@ from sl3.sim.planner import successors
 from sl3.sim.state import Obj
 from sl3.sim.world import World
 
-# train's expert leg ends (benchmarks/expert_nav_poses.py, figures in the module docstring): the central
-# 90% of each measure
+# train's expert leg ends (benchmarks/expert_nav_poses.py, figures in the module docstring): about the
+# central 90% of each measure
 DIST_BAND = (0.40, 1.20)  # metres; q05 of all legs, q95 of the static receptacles'
 BEARING_MAX = 33.0  # |bearing| q95, degrees
 ELEVATION_BAND = (-12.0, 16.0)  # q05, q95, degrees
