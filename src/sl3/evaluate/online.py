@@ -3,7 +3,8 @@
 - subtask success (Table 2a's protocol): the expert acts up to subtask k, then the agent (pi_C's description
   for step k, teacher-forced on the gold plan prefix, executed by pi_E) acts until STOP, a step limit or
   its `max_fails`-th refused action; success if the subtask's condition holds at some step of the rollout
-  (ALFRED's subgoal evaluation);
+  (ALFRED's subgoal evaluation). A flat executor (`Policy.forces_prefix`) is first forced on the expert's
+  actions and observations so far, as ALFRED runs the expert prefix through its model;
 - end-to-end success (Table 2b): from the initial state with only the goal text, pi_C plans step by step on
   its own previous steps, pi_E (or, for navigation steps, the shortest-path planner) executes each, until
   pi_C ends the plan, 1,000 steps, or the episode's `max_fails`-th refused action; success if the goal holds.
@@ -22,7 +23,8 @@ from tqdm.auto import tqdm
 
 from sl3.alfred.demos import Demonstration
 from sl3.alfred.records import Trajectory
-from sl3.evaluate.agent import Agent, run_executor
+from sl3.domain import Observations
+from sl3.evaluate.agent import Agent, expert_observations, run_executor
 from sl3.evaluate.metrics import Rate, summarise_by_type
 
 MAX_FAILS = 10  # ALFRED's evaluation: an episode ends at its 10th refused action
@@ -52,6 +54,8 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
     skipped = 0
     for d in tqdm(demos, desc="online subtasks", file=sys.stderr, unit="demo"):
         cuts = [0, *d.gold_boundaries]
+        # a flat executor continues the task where the expert stopped: it is forced on the prefix first
+        seen = expert_observations(env, d.trajectory) if agent.policy.forces_prefix else None
         for k, sg in enumerate(d.trajectory.subgoals):
             try:
                 obs, _ = env.reset(options={"trajectory": d.trajectory, "expert_steps": cuts[k]})
@@ -73,7 +77,9 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
                 reached["ok"] = reached["ok"] or satisfied(d, k)
                 return reached["ok"]
 
-            run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails)
+            prefix = (Observations.stack(seen[:cuts[k]]), d.actions[:cuts[k]]) if seen and cuts[k] else (None, ())
+            state = agent.policy.start_executor(desc, *prefix)
+            run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails, state=state)
             results.append((sg.action, reached["ok"]))
     out = summarise_by_type(results)
     out["skipped_expert_prefix_failed"] = skipped
