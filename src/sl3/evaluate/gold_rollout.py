@@ -26,7 +26,7 @@ from sl3.alfred.language import class_from_arg, object_class
 from sl3.alfred.records import LowAction, Subgoal, Trajectory
 from sl3.evaluate.metrics import Rate
 from sl3.sim.actions import Act
-from sl3.sim.nav_target import NavTarget, make_target, plan_to_target, served_basin
+from sl3.sim.nav_target import NavTarget, holds, make_target, plan_to_target, served_basin
 from sl3.sim.planner import plan_to_object
 from sl3.sim.state import Obj
 from sl3.sim.tasks import goal_satisfied, subgoal_classes
@@ -97,7 +97,8 @@ def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | 
     Object: for PutObject the held object. Otherwise the instances of its class on which the action is
     legal from the agent's pose (World.check: visible, and e.g. closed for OpenObject, on for
     ToggleObjectOff), ranked: not inside the step's `avoid_class` (already placed there); for OpenObject,
-    one holding the step's object (the cabinet the cloth is in, not the nearest cabinet); inside/on the
+    one holding the step's object (the cabinet the cloth is in, not the nearest cabinet), else one holding
+    the step's `holding_class` (the pan the slice was put in); inside/on the
     step's `receptacle_class` (where the step finds its object); then the nearest to the camera.
     Receptacle: the legal instances of its class, ranked the same way (inside/on the step's
     `receptacle_in` first), a sink basin some faucet serves first, then the nearest.
@@ -106,12 +107,14 @@ def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | 
     view = world.view()
     avoid = step.avoid_class if step is not None and cls == step.object_class else None
     holding = step.object_class if step is not None and action == "OpenObject" else None
+    if step is not None and action != "OpenObject" and cls == step.object_class:
+        holding = step.holding_class  # the pan the plan put the tomato slice in
     place = step.receptacle_class if step is not None and step.kind != "PutObject" else None
     if action == "PutObject" and step is not None and step.kind == "PutObject":
         place = step.receptacle_in  # the receptacle the plan put somewhere (the pot on the counter)
 
     def rank(o: Obj) -> tuple[bool, bool, bool, bool, float]:
-        return (_inside(world, o, avoid), not _holds(world, o, holding), not _inside(world, o, place),
+        return (_inside(world, o, avoid), not holds(world, o, holding), not _inside(world, o, place),
                 o.cls == "SinkBasin" and not served_basin(world, o), float(view.dist[o.idx]))
 
     def pick(cands: list[Obj], make: Callable[[Obj], Act]) -> Act | None:
@@ -126,17 +129,6 @@ def resolve_instance(world: World, action: str, cls: str | None, rec_cls: str | 
         return pick(recs, lambda r: Act(action, held.object_id, r.object_id)) or Act(action, held.object_id, rec_cls)
     objs = [o for o in world.objects if o.cls == cls and not o.removed]
     return pick(objs, lambda o: Act(action, o.object_id)) or Act(action, cls)
-
-
-def _holds(world: World, o: Obj, cls: str | None) -> bool:
-    """Whether o contains (at any depth) an object of class cls."""
-    stack = list(o.contents)
-    while cls is not None and stack:
-        c = world.objects[stack.pop()]
-        if c.cls == cls and not c.removed:
-            return True
-        stack.extend(c.contents)
-    return False
 
 
 def _inside(world: World, o: Obj, cls: str | None) -> bool:

@@ -74,7 +74,8 @@ class NavTarget:
     where the object is to be found (a pickup after "go to the X": X); avoid_class: where the plan has
     already put an object of this class (a second pickup is for another one, ALFRED's pick_two);
     receptacle_in: for a put, where the plan has put the receptacle ("put the pot on the counter", later
-    "put the apple in the pot": that pot).
+    "put the apple in the pot": that pot); holding_class: what the plan last put into an object of this
+    class ("put the tomato slice in the pan", "pick up the pan": the pan holding it).
     """
 
     kind: str | None
@@ -82,6 +83,7 @@ class NavTarget:
     receptacle_class: str | None = None
     avoid_class: str | None = None  # instances inside/on this class come last (already placed there)
     receptacle_in: str | None = None  # PutObject: a receptacle inside/on this class first (placed there)
+    holding_class: str | None = None  # instances holding an object of this class first (put in there)
 
     @property
     def acted_class(self) -> str:
@@ -106,7 +108,8 @@ def candidate_tiers(world: World, target: NavTarget) -> list[list[Obj]]:
         return [t for t in (first, rest, [o for o in objs if o not in first and o not in rest]) if t]
     placed = [o for o in objs if _inside(world, o, target.avoid_class)]
     objs = [o for o in objs if o not in placed]
-    inside = [o for o in objs if _inside(world, o, target.receptacle_class)]
+    inside = [o for o in objs if holds(world, o, target.holding_class)]
+    inside += [o for o in objs if o not in inside and _inside(world, o, target.receptacle_class)]
     # an instance in a closed container needs an OpenObject the step may not start with: such instances
     # come last (ALFRED's experts open a container only where the step's place names it)
     rest = [o for o in objs if o not in inside and _shut_container(world, o) is None]
@@ -116,6 +119,17 @@ def candidate_tiers(world: World, target: NavTarget) -> list[list[Obj]]:
 
 def _inside(world: World, o: Obj, cls: str | None) -> bool:
     return cls is not None and any(a.cls == cls for a in world.ancestors(o))
+
+
+def holds(world: World, o: Obj, cls: str | None) -> bool:
+    """Whether o contains (at any depth) an object of class cls."""
+    stack = list(o.contents)
+    while cls is not None and stack:
+        c = world.objects[stack.pop()]
+        if c.cls == cls and not c.removed:
+            return True
+        stack.extend(c.contents)
+    return False
 
 
 def served_basin(world: World, basin: Obj) -> bool:
@@ -302,6 +316,7 @@ def make_target(kind: str | None, object_class: str, place: str | None = None,
     if kind == "PutObject":
         return NavTarget(kind, object_class, place, receptacle_in=placed_in(puts, place) if place else None)
     before = placed_in(puts, object_class)
+    inside = next((obj for obj, rec in reversed(puts) if rec == object_class), None)
     if kind == "PickupObject":
-        return NavTarget(kind, object_class, place, avoid_class=before)
-    return NavTarget(kind, object_class, place or before)
+        return NavTarget(kind, object_class, place, avoid_class=before, holding_class=inside)
+    return NavTarget(kind, object_class, place or before, holding_class=inside)
