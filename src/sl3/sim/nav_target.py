@@ -36,10 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sl3.alfred.constants import HALF_FOV, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP
+from sl3.alfred.constants import HORIZON_MAX, HORIZON_MIN, HORIZON_STEP
 from sl3.sim.actions import Act
 from sl3.sim.effects import nearest
-from sl3.sim.geometry import EPS, AgentPose, project
+from sl3.sim.geometry import EPS, AgentPose, in_view, project
 from sl3.sim.planner import successors
 from sl3.sim.state import Obj
 from sl3.sim.world import World
@@ -49,12 +49,12 @@ from sl3.sim.world import World
 DIST_BAND = (0.40, 1.20)  # metres; q05 of all legs, q95 of the static receptacles'
 BEARING_MAX = 33.0  # |bearing| q95, degrees
 ELEVATION_BAND = (-12.0, 16.0)  # q05, q95, degrees
-DIST_MEDIAN = 0.67
+DIST_MEDIAN = 0.67  # train: 0.675 (0.671 on the evenly spaced 1,500-trajectory sample the constants were set on)
 # an expert-like pose is scored by its deviation from the medians in units of the bands' half widths
 _SCALE = (0.4, 20.0, 14.0)  # distance (m), bearing (deg), elevation (deg)
 # what one navigation action is worth in deviation units: 0.2 spreads the reached poses as the experts'
 # (valid_seen rung, benchmarks/gold_rung.py: median distance 0.76 m, |bearing| 5.0, elevation 0.6, horizon
-# 45/60 on 82% of legs; train experts 0.67 m, 7.7, 0.0, 85%); 0 piles them at the medians (0.72 m, 3.8)
+# 45/60 on 84% of legs; train experts 0.675 m, 7.7, -0.05, 85%); 0 piles them at the medians (0.72 m, 3.8)
 # and a pure shortest path at the band's far edge (1.08 m, 21.3, horizon 30 on 64%), same success +-1 episode
 STEP_WEIGHT = 0.2
 
@@ -95,7 +95,7 @@ class NavTarget:
 
 # ------------------------------------------------------------------------------------------ instances
 def candidate_tiers(world: World, target: NavTarget) -> list[list[Obj]]:
-    """The instances the step may act on, best first: inside/on the named receptacle, then the others."""
+    """The instances the step may act on, in tiers tried in order (module docstring, point 1)."""
     cls = target.acted_class
     objs = [o for o in world.objects if o.cls == cls and not o.removed and o.idx != world.held]
     if target.kind == "CleanObject":
@@ -139,7 +139,7 @@ def served_basin(world: World, basin: Obj) -> bool:
 
 
 def _shut_container(world: World, o: Obj) -> Obj | None:
-    """The outermost-first closed container hiding o, if any (the expert opens it before acting)."""
+    """The innermost closed container hiding o, if any (the expert opens it before acting)."""
     for a in world.ancestors(o):
         if a.shut:
             return a
@@ -184,8 +184,8 @@ def interaction_legal(world: World, target: NavTarget, o: Obj, pose: AgentPose) 
 
 
 def _in_view_geometrically(world: World, o: Obj, pose: AgentPose) -> bool:
-    hd, b, e = project(world.points_of(o), world.camera(pose), pose)
-    return bool(np.any((hd <= world.vis_dist + EPS) & (np.abs(b) <= HALF_FOV + EPS) & (np.abs(e) <= HALF_FOV + EPS)))
+    """Some visibility point of o is in the field of view (ignoring what hides it)."""
+    return bool(np.any(in_view(*project(world.points_of(o), world.camera(pose), pose), world.vis_dist)))
 
 
 # ------------------------------------------------------------------------------------------ search
@@ -249,7 +249,7 @@ def _poses_for(world: World, o: Obj, dist: dict[State, int], h0: int) -> list[_P
         hd, bearing, elev0 = project(pts, cam, base)
         for h in _HORIZONS:
             elev = elev0 - h
-            inview = (hd <= world.vis_dist + EPS) & (np.abs(bearing) <= HALF_FOV + EPS) & (np.abs(elev) <= HALF_FOV + EPS)
+            inview = in_view(hd, bearing, elev, world.vis_dist)
             if not inview.any():
                 continue
             k = int(np.argmin(np.where(inview, hd, np.inf)))
