@@ -3,6 +3,12 @@
 Breadth-first search over poses (ix, iz, rotation, horizon) with ALFRED's five navigation actions, each of
 cost 1, from the current pose to the nearest pose from which the target (an objectId, or any instance of
 a class) is visible, and so within reach (visibility implies horizontal distance <= 1.5 m).
+
+This first-visible rule is not the paper's planner: it stops wherever some instance first comes into view
+(often at the 1.5 m edge, at the start horizon) and never aims at the object the plan acts on next. The
+(SL)^3+planner agent uses `sl3.sim.nav_target.plan_to_target`, which goes to an expert-like pose from
+which the next step's interaction is legal (docs/evaluation.md); `plan_to_object` stays for its callers
+and as that planner's fallback.
 """
 
 from __future__ import annotations
