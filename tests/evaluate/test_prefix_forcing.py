@@ -47,6 +47,9 @@ class ContinuingExecutor:
         self.forced.append((state, np.asarray(state_feats)))
         return 0.0, state + 1
 
+    def fork(self, state: int) -> int:
+        return state
+
     def step(self, state: int, *obs: Any) -> tuple[_Out, int]:
         if state >= len(self.actions):
             return _Out(None, True), state
@@ -92,10 +95,9 @@ def test_flat_policy_online_continues_the_expert(setting: tuple[Any, list[Any], 
         sub = online_subtasks(Agent(Seq2SeqPolicy(executor=ex)), env, [d], max_steps=100)
         assert sub["skipped_expert_prefix_failed"] == 0
         assert sub["mean"]["rate"] == 1.0 and sub["mean"]["n"] == len(d.trajectory.subgoals)
-        # subtask k was forced on exactly the expert's first cut_k actions, with the env's own observations,
-        # which are the observation store's (what offline forces)
-        cuts = [0, *d.gold_boundaries]
-        assert [t for t, _ in ex.forced] == [t for c in cuts for t in range(c)]
+        # each expert step was forced once (subtask k continues subtask k-1's forced prefix), with the env's
+        # own observations, which are the observation store's (what offline forces)
+        assert [t for t, _ in ex.forced] == list(range(d.gold_boundaries[-1]))
         rows = store.demo(d.episode_id).state_feats.numpy()
         for t, s in ex.forced:
             np.testing.assert_array_equal(s, rows[t])

@@ -102,6 +102,27 @@ def test_forcing_equals_stepping_through_the_prefix(overfit) -> None:
     torch.testing.assert_close(forced.log_probs, stepped.log_probs)
 
 
+def test_a_longer_prefix_continues_the_last_forced_one(overfit) -> None:
+    """Subtasks of one demonstration reuse the forced prefix of the one before: same result as from scratch."""
+    ex, obs = overfit
+    desc, acts = next(iter(DEMOS.items()))
+    o = obs[desc]
+    policy = Seq2SeqPolicy(executor=ex)
+    for n in (1, 2, 2, 4):  # growing, repeated
+        state = policy.start_executor(desc, o, acts[:n])
+        got, _ = ex.step(state, o.obs_feats[n], o.obs_mask[n], o.state_feats[n])
+        want, _ = ex.step(Seq2SeqPolicy(executor=ex).start_executor(desc, o, acts[:n]), o.obs_feats[n], o.obs_mask[n],
+                          o.state_feats[n])
+        assert torch.equal(got.log_probs, want.log_probs) and got.action == acts[n]
+    # a shorter prefix, other observations, another description: forced from scratch
+    other = _constant_obs(len(acts) + 1, 99)
+    for d, ob, n in ((desc, o, 1), (desc, other, 2), ("slice a tomato", obs["slice a tomato"], 2)):
+        a, _ = ex.step(policy.start_executor(d, ob, DEMOS[d][:n]), ob.obs_feats[n], ob.obs_mask[n], ob.state_feats[n])
+        b, _ = ex.step(Seq2SeqPolicy(executor=ex).start_executor(d, ob, DEMOS[d][:n]), ob.obs_feats[n], ob.obs_mask[n],
+                       ob.state_feats[n])
+        assert torch.equal(a.log_probs, b.log_probs)
+
+
 def test_sl3_starts_fresh_whatever_the_prefix(overfit) -> None:
     ex, obs = overfit
     policy = SL3Policy(executor=ex)

@@ -17,6 +17,8 @@ from collections.abc import Sequence
 
 from typing import Any
 
+import torch
+
 from sl3.domain import ActionSpec, Demonstration, Observations
 from sl3.policies.base import ExecutorLimits, Policy
 from sl3.policies.registry import register_policy
@@ -55,18 +57,41 @@ class FlatPolicy(Policy):
                        prefix_actions: Sequence[ActionSpec] = ()) -> Any:
         """pi_E started on the whole task's `description`, then teacher-forced on the expert prefix: step t
         feeds observation t and action a_t, exactly as in training on the whole demonstration, so the next
-        step predicts a_{n+1} given a_1..a_n and o_1..o_{n+1}."""
-        state = self.executor.start(description)
-        if not prefix_actions:
-            return state
+        step predicts a_{n+1} given a_1..a_n and o_1..o_{n+1}.
+
+        Subtasks k = 1..K of one demonstration force ever longer prefixes of it: the last forced state is
+        kept, and a prefix that extends it (same description, executor, actions and observations) is forced
+        only on its new steps (the same decoder calls on the same inputs as from scratch), from a fork."""
+        acts = tuple(prefix_actions)
+        if not acts:
+            return self.executor.start(description)
         if prefix_observations is None:
-            raise ValueError(f"{len(prefix_actions)} prefix actions but no prefix observations")
+            raise ValueError(f"{len(acts)} prefix actions but no prefix observations")
         obs = Observations.coerce(prefix_observations)
-        if len(obs) < len(prefix_actions):
-            raise ValueError(f"{len(prefix_actions)} prefix actions but {len(obs)} prefix observations")
-        for t, a in enumerate(prefix_actions):
-            _, state = self.executor.force(state, obs.obs_feats[t], obs.obs_mask[t], obs.state_feats[t], a)
-        return state
+        if len(obs) < len(acts):
+            raise ValueError(f"{len(acts)} prefix actions but {len(obs)} prefix observations")
+        done, state = 0, None
+        last = getattr(self, "_last_forced", None)
+        if last is not None and _extends(last, self.executor, description, acts, obs):
+            done, state = len(last[2]), self.executor.fork(last[4])
+        if state is None:
+            state = self.executor.start(description)
+        for t in range(done, len(acts)):
+            _, state = self.executor.force(state, obs.obs_feats[t], obs.obs_mask[t], obs.state_feats[t], acts[t])
+        self._last_forced = (self.executor, description, acts, obs, state)
+        return self.executor.fork(state)
+
+
+def _extends(last: tuple[Any, ...], executor: Any, description: str, acts: tuple[ActionSpec, ...],
+             obs: Observations) -> bool:
+    """Whether the forced prefix `last` (executor, description, actions, observations, state) is a prefix
+    of (`acts`, `obs`) under the same executor and description."""
+    ex, desc, done, seen, _ = last
+    m = len(done)
+    if ex is not executor or desc != description or m > len(acts) or acts[:m] != done:
+        return False
+    return all(a[:m].shape == b[:m].shape and torch.equal(a[:m], b[:m]) for a, b in
+               ((obs.obs_feats, seen.obs_feats), (obs.obs_mask, seen.obs_mask), (obs.state_feats, seen.state_feats)))
 
 
 @register_policy("seq2seq")
