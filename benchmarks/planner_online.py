@@ -16,41 +16,13 @@ import json
 from typing import Any
 from unittest import mock
 
-from sl3.alfred.language import is_navigation_description
 from sl3.alfred.paths import resolve_data_dir
 from sl3.evaluate.agent import Agent
+from sl3.evaluate.oracles import ExpertInteractions, GoldController
 from sl3.evaluate.online import end_to_end, online_subtasks
 from sl3.evaluate.runner import eval_demos
 from sl3.policies.sl3 import SL3Policy
 from sl3.sim.env import AlfredEnv
-
-
-class GoldController:
-    def __init__(self, descriptions: tuple[str, ...]) -> None:
-        self.descriptions = descriptions
-
-    def next_descriptions(self, goals: list[str], prefixes: list[list[str]]) -> list[str]:
-        return [self.descriptions[len(p)] if len(p) < len(self.descriptions) else "" for p in prefixes]
-
-
-class _Out:
-    def __init__(self, action: Any, stop: bool) -> None:
-        self.action, self.stop = action, stop
-
-
-class ExpertInteractions:
-    """The expert's class-level actions of the interaction segments, one segment per start()."""
-
-    def __init__(self, d: Any) -> None:
-        cuts = [0, *d.gold_boundaries, len(d.actions)]
-        self.segments = [list(d.actions[a:b]) for a, b, desc in zip(cuts, cuts[1:], d.descriptions)
-                         if not is_navigation_description(desc)]  # fmt: skip
-
-    def start(self, description: str) -> list[Any]:
-        return self.segments.pop(0) if self.segments else []
-
-    def step(self, state: list[Any], *obs: Any) -> tuple[_Out, list[Any]]:
-        return (_Out(None, True), state) if not state else (_Out(state[0], False), state[1:])
 
 
 def run(env: AlfredEnv, demos: list[Any]) -> dict[str, Any]:

@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 
-from sl3.alfred.language import is_navigation_description
 from sl3.evaluate.agent import Agent
+from sl3.evaluate.oracles import ExpertInteractions, GoldController
 from sl3.evaluate.gold_rollout import gold_rung, next_target
 from sl3.evaluate.online import end_to_end
 from sl3.evaluate.runner import eval_demos
@@ -54,37 +54,6 @@ def test_the_planner_target_uses_classes_of_the_next_subgoal(episodes: list[Any]
     assert "|" not in target.object_class  # a class, never an instance id
 
 
-class _GoldController:
-    """pi_C stand-in: the demonstration's gold (navigation-abstracted) step descriptions, then the end."""
-
-    def __init__(self, descriptions: tuple[str, ...]) -> None:
-        self.descriptions = descriptions
-
-    def next_descriptions(self, goals: list[str], prefixes: list[list[str]]) -> list[str]:
-        return [self.descriptions[len(p)] if len(p) < len(self.descriptions) else "" for p in prefixes]
-
-
-class _Out:
-    def __init__(self, action: Any, stop: bool) -> None:
-        self.action, self.stop = action, stop
-
-
-class _ExpertInteractions:
-    """pi_E stand-in for the interaction steps: the expert's class-level actions of the next non-navigation
-    segment (the planner does the navigation steps)."""
-
-    def __init__(self, d: Any) -> None:
-        cuts = [0, *d.gold_boundaries, len(d.actions)]
-        self.segments = [list(d.actions[a:b]) for a, b, desc in zip(cuts, cuts[1:], d.descriptions)
-                         if not is_navigation_description(desc)]  # fmt: skip
-
-    def start(self, description: str) -> list[Any]:
-        return self.segments.pop(0) if self.segments else []
-
-    def step(self, state: list[Any], *obs: Any) -> tuple[_Out, list[Any]]:
-        return (_Out(None, True), state) if not state else (_Out(state[0], False), state[1:])
-
-
 def test_end_to_end_planner_agent_with_gold_steps_solves_most_episodes(data_dir: Path) -> None:
     """(SL)^3+planner through `end_to_end` (the planner aimed at the controller's next step, asked for
     before navigating) with gold step texts and the expert's class-level interactions."""
@@ -94,7 +63,7 @@ def test_end_to_end_planner_agent_with_gold_steps_solves_most_episodes(data_dir:
     demos = eval_demos(data_dir, "valid_seen", 14, False)
     solved = n = 0
     for d in demos:
-        agent = Agent(SL3Policy(controller=_GoldController(d.descriptions), executor=_ExpertInteractions(d)),
+        agent = Agent(SL3Policy(controller=GoldController(d.descriptions), executor=ExpertInteractions(d)),
                       use_planner=True)
         e2e = end_to_end(agent, env, [d.trajectory], [d.goal])
         if e2e["skipped_goal_at_start"]:
