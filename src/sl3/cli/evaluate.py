@@ -26,6 +26,10 @@ def register(sub: Any) -> None:
     ev.add_argument("--goto-rule", choices=["alfred", "visible"], default="alfred",
                     help="online GoTo success: ALFRED's test (next subgoal's object in view, within 2 actions of "
                          "the planner's target pose; default) or any instance of the target class in view")
+    ev.add_argument("--descriptions", choices=["controller", "gold"], default="controller",
+                    help="what pi_E executes in the offline and online subtask protocols: pi_C's step teacher-forced "
+                         "on the gold plan prefix (default, the paper's) or the human step (gold), to separate "
+                         "controller from executor errors")
     ev.add_argument("--out", metavar="PATH", help="also write the JSON result here")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_evaluate)
@@ -90,7 +94,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if bad:
         raise UsageError(f"--sections: unknown {sorted(bad)}; choose from {', '.join(SECTIONS)}")
     res = evaluate_run(Path(args.run), args.split, args.data, args.limit, sections, args.all_annotations,
-                       max_fails=args.max_fails, goto_rule=args.goto_rule)
+                       max_fails=args.max_fails, goto_rule=args.goto_rule, descriptions=args.descriptions)
     _write(args.out, res)
     emit(res, args.json, render_evaluation)
     return 0

@@ -69,12 +69,22 @@ def run_executor(executor: Any, env: Any, obs: dict[str, Any], description: str,
     return Rollout(acts, failed, False, len(acts)), obs
 
 
+DESCRIPTION_SOURCES = ("controller", "gold")
+
+
 @dataclass
 class Agent:
     """A policy acting in the simulator; with `use_planner`, "Find"/"Go to" steps go to the planner."""
 
     policy: Policy
     use_planner: bool = False
+    # pi_E's descriptions in the teacher-forced protocols: "controller" (pi_C on the gold plan prefix, the
+    # paper's setting) or "gold" (the human steps), so controller and executor errors separate
+    descriptions: str = "controller"
+
+    def __post_init__(self) -> None:
+        if self.descriptions not in DESCRIPTION_SOURCES:
+            raise ValueError(f"descriptions must be one of {DESCRIPTION_SOURCES}, got {self.descriptions!r}")
 
     @property
     def controller(self) -> Any:
@@ -87,6 +97,12 @@ class Agent:
     def first_description(self, goal: str, gold_prefix: Sequence[str]) -> str:
         """The description of the next step, the controller teacher-forced on the gold plan prefix."""
         return self.policy.describe(goal, gold_prefix)
+
+    def step_description(self, demo: Any, k: int) -> str:
+        """What pi_E executes for subtask k of a demonstration in the teacher-forced protocols."""
+        if self.descriptions == "gold":
+            return self.policy.gold_description(demo, k)
+        return self.first_description(demo.goal, demo.descriptions[:k])
 
     def is_planner_step(self, description: str) -> bool:
         # a flat policy's one step is the whole task: there is no navigation step to hand over

@@ -30,7 +30,7 @@ def offline_subtasks(agent: Agent, demos: Sequence[Demonstration], store: Any) -
         cuts = [0, *d.gold_boundaries, len(specs)]
         for k, sg in enumerate(d.trajectory.subgoals):
             a, b = cuts[k], cuts[k + 1]
-            desc = agent.first_description(d.goal, d.descriptions[:k])
+            desc = agent.step_description(d, k)
             # flat executors (the baselines) never stop after one subtask: score their first b - a actions
             limit = b - a if agent.policy.flat else None
             # a flat executor continues the task: the gold prefix (actions and observations) is forced first

@@ -64,7 +64,7 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
                 # docs/simulator.md): there is no state to hand over, so the subtask is not scored
                 skipped += 1
                 continue
-            desc = agent.first_description(d.goal, d.descriptions[:k])
+            desc = agent.step_description(d, k)
             if agent.is_planner_step(desc):
                 # the planner is aimed at the next gold step's object (teacher forcing, as for pi_C)
                 ok, _ = _planner_goto(env, desc, d.descriptions[k + 1] if k + 1 < len(d.descriptions) else None,

@@ -113,6 +113,11 @@ class Policy:
         """A flat policy's executor input for a whole demonstration (training and evaluation alike)."""
         raise NotImplementedError(f"{self.name} is not a flat policy")
 
+    def gold_description(self, demo: Demonstration, k: int) -> str:
+        """pi_E's input for subtask k when the plan is the human one instead of pi_C's (`--descriptions
+        gold`): the k-th human step; a flat policy's whole-task text."""
+        return self.whole_demo_description(demo) if self.flat else demo.descriptions[k]
+
     def start_executor(self, description: str, prefix_observations: Observations | None = None,
                        prefix_actions: Sequence[ActionSpec] = ()) -> Any:
         """pi_E's rollout state for a subtask that starts after the expert's `prefix_actions` a_1..a_n (with
