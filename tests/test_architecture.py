@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 from importlinter.cli import lint_imports
 
@@ -75,3 +79,21 @@ def test_no_import_cycle_between_modules() -> None:
     # a package's __init__ re-exporting its modules is not a cycle of the design
     real = [c for c in cycles if not all(c[0].startswith(x) or x.startswith(c[0]) for x in c)]
     assert not real, f"import cycles: {real}"
+
+
+@pytest.mark.parametrize("modules", [
+    "sl3.segment.dp, sl3.segment.hmm, sl3.segment.io, sl3.segment.metrics, sl3.segment.semiring",
+    "sl3.models, sl3.models.executor, sl3.models.proposal, sl3.models.controller",
+    "sl3.policies, sl3.train.run, sl3.train.sl3, sl3.train.whole_demo, sl3.train.initial",
+])
+def test_core_loads_no_domain_at_run_time(modules: str) -> None:
+    # beside import-linter's static contract: what a fresh interpreter actually loads (registry entry points
+    # are strings, so a domain may only arrive when a domain is made)
+    code = (
+        "import sys\n"
+        f"import {modules}\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[:2] in (['sl3', 'alfred'], ['sl3', 'sim'], ['sl3', 'domains']))\n"
+        "print(','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "", f"{modules} loaded {out}"

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import pytest
 import torch
@@ -43,17 +41,6 @@ class Corridor:
 
 LANG = Corridor()
 SPECS = [ActionSpec("Left"), ActionSpec("Right"), ActionSpec("Grab", "key"), ActionSpec("Drop", "box")]
-
-
-def test_models_import_no_domain() -> None:
-    code = (
-        "import sys\n"
-        "import sl3.models, sl3.models.executor, sl3.models.proposal, sl3.models.controller\n"
-        "bad = sorted(m for m in sys.modules if m.split('.')[:2] in (['sl3', 'alfred'], ['sl3', 'sim'], ['sl3', 'domains']))\n"
-        "print(','.join(bad))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == "", f"sl3.models imported {out}"
 
 
 @pytest.mark.parametrize("mode", ["text", "compact"])
