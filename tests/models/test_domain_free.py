@@ -1,7 +1,6 @@
-"""sl3.models knows no domain: it imports nothing of ALFRED, and runs on any ActionLanguage."""
+"""sl3.models knows no domain: it runs on any ActionLanguage (what it imports: tests/test_architecture.py)."""
 
 from __future__ import annotations
-
 
 import pytest
 import torch
