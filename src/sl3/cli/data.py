@@ -61,8 +61,10 @@ def register(sub: Any) -> None:
 def load_from_args(args: argparse.Namespace, split: str | None = None):
     from sl3.alfred.data import load_split
     from sl3.alfred.paths import resolve_data_dir
+    from sl3.alfred.splits import require_split
 
     data_dir = resolve_data_dir(args.data)
+    require_split(data_dir, split or args.split)  # read-only verbs accept any split present
     return data_dir, load_split(data_dir, split or args.split, strict=args.strict, limit=args.limit, verbose=True)
 
 

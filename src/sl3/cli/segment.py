@@ -77,10 +77,10 @@ def _load_demos(data: str | None, split: str, limit: int | None):
     from sl3.alfred.data import load_split
     from sl3.alfred.demos import build_demonstrations
     from sl3.alfred.paths import resolve_data_dir
+    from sl3.alfred.splits import require_split
 
-    if split == "valid_unseen":
-        raise UsageError("valid_unseen is held out and never read")
     data_dir = resolve_data_dir(data)
+    require_split(data_dir, split)  # any split present (valid_unseen for a final evaluation)
     result = load_split(data_dir, split, limit=limit)
     return result.trajectories, build_demonstrations(result.trajectories)
 

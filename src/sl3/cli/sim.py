@@ -64,13 +64,14 @@ def _render_replay(s: dict[str, Any]) -> str:
 def _replay(args: argparse.Namespace) -> int:
     from sl3.alfred.paths import resolve_data_dir
     from sl3.sim.replay import replay_split
+    from sl3.alfred.splits import require_split
     from sl3.cli import emit
 
-    if args.split == "valid_unseen":
-        raise UsageError("valid_unseen is held out: sl3 never replays or caches it")
+    data = resolve_data_dir(args.data)
+    require_split(data, args.split)  # any split present, valid_unseen included (scenes built the unseen way)
     if args.limit is not None and args.limit <= 0:
         raise UsageError("--limit must be positive")
-    run = replay_split(resolve_data_dir(args.data), args.split, limit=args.limit, out_dir=args.out,
+    run = replay_split(data, args.split, limit=args.limit, out_dir=args.out,
                        workers=max(1, args.workers))  # fmt: skip
     emit(run.summary, args.json, _render_replay)
     return 0
@@ -82,8 +83,10 @@ def _render(args: argparse.Namespace) -> int:
     from sl3.sim.render import save_episode_gif, save_png
     from sl3.sim.scene import SceneLibrary
     from sl3.sim.world import World, to_act
+    from sl3.alfred.splits import require_split
 
     data = resolve_data_dir(args.data)
+    require_split(data, args.split)
     trajs = load_split(data, args.split, limit=args.index + 1).trajectories
     if args.index < 0 or args.index >= len(trajs):
         raise UsageError(

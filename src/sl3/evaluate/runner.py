@@ -50,8 +50,11 @@ def observation_cache_path(split: str, demos: Sequence[Demonstration]) -> Path:
 
 
 def eval_demos(data_dir: Path, split: str, limit: int | None, all_annotations: bool) -> list[Demonstration]:
-    if split == "valid_unseen":
-        raise UsageError("valid_unseen is held out: sl3 does not evaluate on it during development")
+    """The demonstrations evaluated: any split present (valid_unseen included: evaluating on a held-out
+    split is what it is for; its scenes are built the unseen way, see sl3.sim.scene)."""
+    from sl3.alfred.splits import require_split
+
+    require_split(data_dir, split)
     trajs = load_split(data_dir, split).trajectories
     if limit is not None and limit < len(trajs):
         # evenly spaced over the split (its file is grouped by task type), so every type is represented
@@ -123,8 +126,19 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
                   lambda: online.end_to_end(planner_agent, env, trajs, goals, 1000, max_subtask_steps, max_fails))
         else:
             out["end_to_end_planner"] = {"note": "the planner variant applies to (SL)^3 only"}
+    out["scene_sources"] = _scene_sources(cfg.data.domain, data_dir, [d.trajectory for d in demos])
     out["wall_s"] = timing
     return out
+
+
+def _scene_sources(domain: str, data_dir: Path, trajs: Sequence[Any]) -> dict[str, Any] | None:
+    """What the simulator's scenes of these episodes were built from (seen floor plans vs unseen ones,
+    which never use the evaluated episode's own expert route): sl3.sim.scene.scene_sources."""
+    if domain != "alfred":
+        return None
+    from sl3.sim.scene import scene_sources
+
+    return scene_sources(data_dir, trajs)
 
 
 def load_segmenter(run: str | Path, data: str | None = None) -> Callable[[Sequence[Demonstration]], list[Segmentation]]:

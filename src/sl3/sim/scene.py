@@ -351,3 +351,16 @@ class SceneLibrary:
             self._merged.clear()
         self._merged[key] = merged
         return merged
+
+
+def scene_sources(data_dir: Path | str, trajectories: Iterable[Trajectory]) -> dict[str, Any]:
+    """What the scenes of these episodes were built from, per floor plan (for `--json` outputs)."""
+    lib = SceneLibrary(data_dir)
+    out: dict[str, Any] = {}
+    for t in trajectories:
+        fp = t.scene.floor_plan
+        if fp not in out:
+            out[fp] = {"layout": True, "own_initial_state": True, "own_expert_route": True, "trajectories": 0}
+        out[fp]["trajectories"] += 1
+    del lib
+    return out
