@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
+SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner", "ladder")
 
 
 def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None) -> tuple[Agent, TrainConfig]:
@@ -111,7 +111,7 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
         else:
             out["segmentation"] = {"note": f"{cfg.algorithm.policy} does not segment"}
     env = None
-    if any(s in sections for s in ("online", "end_to_end", "end_to_end_planner")):
+    if any(s in sections for s in ("online", "end_to_end", "end_to_end_planner", "ladder")):
         env = domain.make_env(max_steps=1000)
     if "online" in sections:
         timed("online", lambda: online.online_subtasks(agent, env, demos, max_subtask_steps, max_fails, goto_rule))
@@ -127,6 +127,13 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
         else:
             out["end_to_end_planner"] = {"note": "the planner variant applies to (SL)^3 only"}
     out["scene_sources"] = _scene_sources(cfg.data.domain, data_dir, [d.trajectory for d in demos])
+    if "ladder" in sections:
+        from sl3.evaluate.ladder import ladder
+
+        seen_ids: set[str] = set()  # one demonstration (annotation) per episode
+        one_per_episode = [d for d in demos if not (d.episode_id in seen_ids or seen_ids.add(d.episode_id))]
+        timed("ladder", lambda: ladder(agent, env, one_per_episode, max_subtask_steps=max_subtask_steps,
+                                       max_fails=max_fails))
     out["wall_s"] = timing
     return out
 
