@@ -1,13 +1,26 @@
-"""The gymnasium registration: gymnasium.make("sl3/ALFRED-v0") builds AlfredEnv and plays an expert like it."""
+"""The gymnasium registration: gymnasium.make("sl3/ALFRED-v0") builds AlfredEnv, plays an expert like it,
+draws its episodes with the seed, passes gymnasium's check_env, and its observations lie in its bounded
+space; the examples of docs/simulator.md run."""
 
 from __future__ import annotations
 
+import re
+import warnings
+from pathlib import Path
+
 import gymnasium
 import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
 
 import sl3.sim
+from sl3.errors import UsageError
+from sl3.sim import observation as ob
 from sl3.sim.env import AlfredEnv
+from sl3.sim.soak import random_action
 from tests.sim.test_sim_support import by_type, data_dir
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "simulator.md"
 
 
 def test_gymnasium_make_resets_on_a_trajectory_and_steps() -> None:
@@ -29,3 +42,79 @@ def test_gymnasium_make_resets_on_a_trajectory_and_steps() -> None:
     assert terminated and not truncated and info["goal_satisfied"]
     assert rewards.count(1.0) == 1 and rewards[-1] == 1.0  # the goal first holds at the expert's last step
     assert env.unwrapped.observation_text() == ref.observation_text()
+
+
+def test_check_env_passes_unwrapped_and_wrapped() -> None:
+    env = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data_dir())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # every warning of the checker is a failure on the raw env
+        check_env(env.unwrapped)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    # the only remark on the wrapped env is that it is wrapped (gymnasium recommends checking env.unwrapped)
+    assert all("different from the unwrapped version" in str(w.message) for w in caught), caught
+
+
+def test_seeded_reset_draws_episodes_of_the_split() -> None:
+    env = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data_dir())
+    ids = [env.reset(seed=s)[1]["task_id"] for s in range(12)]
+    assert ids == [env.reset(seed=s)[1]["task_id"] for s in range(12)]  # the same seed, the same episode
+    assert len(set(ids)) >= 8
+    _, info = env.reset(seed=3)
+    chain = [env.reset()[1]["task_id"] for _ in range(5)]
+    env.reset(seed=3)
+    assert chain == [env.reset()[1]["task_id"] for _ in range(5)]  # unseeded resets continue the RNG
+    episodes = env.unwrapped.episodes
+    assert episodes[info["index"]].task_id == info["task_id"]
+    _, info = env.reset(options={"index": 7})
+    assert info["task_id"] == episodes[7].task_id == env.unwrapped.trajectory.task_id and info["index"] == 7
+    for bad in ({"index": -1}, {"index": len(episodes)}, {"index": "3"}, {"trajectory": "x"},
+                {"index": 0, "expert_steps": 10**6}):
+        with pytest.raises(UsageError):
+            env.reset(options=bad)
+    with pytest.raises(UsageError, match="held out"):
+        gymnasium.make("sl3/ALFRED-v0", split="valid_unseen", data_dir=data_dir())
+    with pytest.raises(UsageError):
+        AlfredEnv(data_dir(), max_steps=0)
+
+
+def test_raw_observations_lie_in_the_bounded_space() -> None:
+    """The bounds are true bounds: the world's observations before the env's clip lie inside them, on expert
+    replays and on random actions (so the clip changes nothing)."""
+    env = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data_dir())
+    space = env.observation_space
+    assert all(np.isfinite(space[k].low).all() and np.isfinite(space[k].high).all()
+               for k in ("obs_feats", "state_feats"))
+    lo_o, hi_o = space["obs_feats"].low, space["obs_feats"].high
+    lo_s, hi_s = space["state_feats"].low, space["state_feats"].high
+    rng = np.random.default_rng(0)
+    n = 0
+    for index in range(0, len(env.unwrapped.episodes), 5):
+        env.reset(options={"index": index})
+        world = env.unwrapped.world
+        actions = list(env.unwrapped.trajectory.low_actions)
+        ids = [o.object_id for o in world.objects]
+        actions += [random_action(rng, ids) for _ in range(40)]
+        for a in actions:
+            env.step(a)
+            raw = ob.observe(world)
+            assert ((lo_o <= raw["obs_feats"]) & (raw["obs_feats"] <= hi_o)).all()
+            assert ((lo_s <= raw["state_feats"]) & (raw["state_feats"] <= hi_s)).all()
+            n += 1
+    assert n > 3000
+
+
+def _doc_examples() -> list[str]:
+    text = DOC.read_text()
+    section = text[text.index("### The registered environment"):]
+    section = section[: section.index("\n## ")]
+    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+
+
+def test_the_documented_examples_run(capsys: pytest.CaptureFixture[str]) -> None:
+    examples = _doc_examples()
+    assert len(examples) == 2 and all(len(e.strip().splitlines()) <= 11 for e in examples)
+    for code in examples:
+        exec(compile(code, str(DOC), "exec"), {})  # noqa: S102 - the documentation's own examples
+    assert "goal satisfied: True" in capsys.readouterr().out

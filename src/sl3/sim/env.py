@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -15,18 +16,37 @@ from sl3.alfred.records import Trajectory
 from sl3.errors import UsageError
 from sl3.sim import observation as ob
 from sl3.sim.actions import to_act
+from sl3.sim.bounds import object_bounds, state_bounds
 from sl3.sim.render import render_state
 from sl3.sim.scene import SceneLibrary
 from sl3.sim.tasks import goal_satisfied
 from sl3.sim.world import World
 
 _ID_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789|+-._")
+SPLITS = ("train", "valid_seen")  # valid_unseen is held out by project rule
+
+
+@lru_cache(maxsize=4)
+def _library(data_dir: Path) -> SceneLibrary:
+    """One scene library per data directory: gymnasium's checker and vector envs make many envs, and the
+    scenes are only read (each World copies what it changes)."""
+    return SceneLibrary(data_dir)
+
+
+@lru_cache(maxsize=4)
+def _episodes(data_dir: Path, split: str) -> tuple[Trajectory, ...]:
+    from sl3.alfred.data import load_split
+
+    return tuple(load_split(data_dir, split, verbose=False).trajectories)
 
 
 class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
     """ALFRED as a gymnasium Env over the symbolic world.
 
-    reset(seed=None, options={"trajectory": Trajectory, "expert_steps": int (optional)}) -> (obs, info)
+    AlfredEnv(data_dir=None, scenes=None, max_steps=1000, render_mode=None, split="valid_seen")
+    reset(seed=None, options=None) -> (obs, info). The episode: options["trajectory"] (a Trajectory), else
+      options["index"] (into the split), else one drawn from the split with the env's seeded RNG; options
+      ["expert_steps"] replays that many expert actions first. info: goal_satisfied, step, task_id, index.
     step(action) -> (obs, reward, terminated, truncated, info)
       action: ActionSpec | LowAction | dict | Act | action name. Interactions take an objectId or a class name.
       info: success (bool), reason (str, '' on success), action (str), object_id, receptacle_id (str|None),
@@ -34,10 +54,11 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
       reward: 1.0 on the step at which the goal first holds, else 0.0; terminated = the goal holds;
       truncated = max_steps reached.
     obs: {"obs_feats": float32 (K_max, F), "obs_mask": bool (K_max,), "state_feats": float32 (S,)}
-    (sl3.sim.observation). The world is deterministic; `seed` only seeds gymnasium's RNG.
+    (sl3.sim.observation), inside the bounded observation_space (sl3.sim.bounds). The world is
+    deterministic; `seed` seeds only the choice of episode and gymnasium's RNG.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"]}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(
         self,
@@ -45,19 +66,30 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         scenes: SceneLibrary | None = None,
         max_steps: int = 1000,
         render_mode: str | None = None,
+        split: str = "valid_seen",
     ) -> None:
-        if scenes is None:
-            scenes = SceneLibrary(resolve_data_dir(data_dir))
-        self.scenes = scenes
+        if split not in SPLITS:
+            raise UsageError(f"split {split!r}: expected one of {', '.join(SPLITS)} (valid_unseen is held out)")
+        if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
+            raise UsageError(f"max_steps must be an integer >= 1, got {max_steps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise UsageError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
+        self.data_dir = resolve_data_dir(data_dir) if scenes is None else scenes.data_dir
+        self.scenes = scenes if scenes is not None else _library(self.data_dir)
+        self.split = split
         self.max_steps = max_steps
         self.render_mode = render_mode
+        vis = float(self.scenes.constants.get("VISIBILITY_DISTANCE", 1.5))
+        o_lo, o_hi = object_bounds(vis)
+        s_lo, s_hi = state_bounds()
         self.observation_space = spaces.Dict(
             {
-                "obs_feats": spaces.Box(-np.inf, np.inf, (ob.MAX_OBJECTS, ob.OBJECT_FEATURES), np.float32),
+                "obs_feats": spaces.Box(np.tile(o_lo, (ob.MAX_OBJECTS, 1)), np.tile(o_hi, (ob.MAX_OBJECTS, 1)),
+                                        dtype=np.float32),
                 "obs_mask": spaces.MultiBinary(ob.MAX_OBJECTS),
-                "state_feats": spaces.Box(-np.inf, np.inf, (ob.STATE_FEATURES,), np.float32),
+                "state_feats": spaces.Box(s_lo, s_hi, dtype=np.float32),
             }
-        )
+        )  # fmt: skip
         self.action_space = spaces.Dict(
             {
                 "action": spaces.Discrete(len(ACTIONS)),
@@ -69,24 +101,53 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         self.steps = 0
         self._goal_done = False
 
+    @property
+    def trajectory(self) -> Trajectory:
+        """The current episode's expert trajectory (its goal, annotations and low-level actions)."""
+        if self.world is None:
+            raise UsageError("call reset() before reading the trajectory")
+        return self.world.traj
+
+    @property
+    def episodes(self) -> tuple[Trajectory, ...]:
+        """The split's trajectories (read on first use, shared by the envs of one data directory)."""
+        return _episodes(self.data_dir, self.split)
+
+    def _choose(self, options: dict[str, Any]) -> tuple[Trajectory, int | None]:
+        traj = options.get("trajectory")
+        if traj is not None:
+            if not isinstance(traj, Trajectory):
+                raise UsageError(f'options["trajectory"] must be a Trajectory, got {type(traj).__name__}')
+            return traj, None
+        eps = self.episodes
+        if not eps:
+            raise UsageError(f"split {self.split} of {self.data_dir} has no trajectories")
+        index = options.get("index")
+        if index is None:
+            index = int(self.np_random.integers(len(eps)))
+        if not isinstance(index, (int, np.integer)) or isinstance(index, bool) or not 0 <= index < len(eps):
+            raise UsageError(f'options["index"] must be in 0..{len(eps) - 1}, got {index!r}')
+        return eps[int(index)], int(index)
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
-        options = options or {}
-        traj = options.get("trajectory")
-        if not isinstance(traj, Trajectory):
-            raise UsageError('AlfredEnv.reset needs options={"trajectory": Trajectory}')
+        options = dict(options or {})
+        traj, index = self._choose(options)
         scene = self.scenes.for_trajectory(traj)
         self.world = World(scene, traj, self.scenes.constants)
         self.steps = 0
-        n = int(options.get("expert_steps", 0) or 0)
-        for a in traj.low_actions[:n]:
+        n = options.get("expert_steps", 0) or 0
+        if not isinstance(n, (int, np.integer)) or not 0 <= n <= len(traj.low_actions):
+            raise UsageError(f'options["expert_steps"] must be in 0..{len(traj.low_actions)}, got {n!r}')
+        for a in traj.low_actions[: int(n)]:
             ok, reason, _, _ = self.world.apply(to_act(a))
             if not ok:
                 raise UsageError(f"expert action {a} failed while restoring the prefix: {reason}")
         self._goal_done = goal_satisfied(self.world)
-        return self._obs(), {"goal_satisfied": self._goal_done, "step": 0}
+        info = {"goal_satisfied": self._goal_done, "step": 0, "task_id": traj.task_id, "index": index}
+        return self._obs(), info
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self.world is None:
@@ -112,13 +173,22 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         return self._obs(), reward, done, self.steps >= self.max_steps, info
 
     def _obs(self) -> dict[str, np.ndarray]:
+        """The world's observation inside observation_space: the features clipped to their bounds (a no-op for every feature sl3.sim.bounds knows; a guard for new ones)."""
         assert self.world is not None
-        return ob.observe(self.world)
+        raw = ob.observe(self.world)
+        feats, state = self.observation_space["obs_feats"], self.observation_space["state_feats"]
+        return {
+            "obs_feats": np.clip(raw["obs_feats"], feats.low, feats.high),
+            "obs_mask": raw["obs_mask"],
+            "state_feats": np.clip(raw["state_feats"], state.low, state.high),
+        }
 
     def observation_text(self) -> str:
-        assert self.world is not None
+        if self.world is None:
+            raise UsageError("call reset() before observation_text()")
         return ob.observation_text(self.world)
 
     def render(self) -> Any:
-        assert self.world is not None
+        if self.world is None:
+            raise UsageError("call reset() before render()")
         return render_state(self.world)
