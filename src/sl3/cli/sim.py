@@ -56,6 +56,13 @@ def _render_replay(s: dict[str, Any]) -> str:
             )
         if len(s["failures"]) > 50:
             lines.append(f"  ... and {len(s['failures']) - 50} more (use --json)")
+    src = s.get("scene_sources")
+    if src and src.get("unseen_floor_plans"):  # say when scenes were built without the episodes' own routes
+        lines.append(
+            f"scenes: {len(src['unseen_floor_plans'])} unseen floor plans ({src['unseen_trajectories']} trajectories) "
+            f"built the unseen way: layout, other episodes (>= {src['other_episodes']}), own initial state, "
+            "never the episode's own expert route"
+        )
     if "cache" in s:
         lines.append(f"observation cache: {s['cache']}")
     return "\n".join(lines)

@@ -34,7 +34,7 @@ from sl3.errors import DataError
 from sl3.sim import observation as ob
 from sl3.sim.actions import to_act
 from sl3.sim.geometry import AgentPose
-from sl3.sim.scene import SceneLibrary
+from sl3.sim.scene import SceneLibrary, scene_sources
 from sl3.sim.tasks import goal_satisfied
 from sl3.io import atomic_write
 from sl3.sim.world import World
@@ -142,6 +142,7 @@ def replay_all(
     progress: bool = True,
 ) -> list[TrajectoryReplay]:
     lib.floor_plans  # build / load the scene cache before forking  # noqa: B018
+    lib.prepare(trajectories)
     _G["lib"], _G["trajs"] = lib, list(trajectories)
     n = len(trajectories)
     chunk = 50
@@ -319,6 +320,7 @@ def replay_split(
     lib = SceneLibrary(data_dir)
     results = replay_all(trajs, lib, workers=workers, keep_obs=out_dir is not None, progress=progress)
     summary = summarize(split, results, time.time() - t0)
+    summary["scene_sources"] = scene_sources(lib, trajs)
     if out_dir is not None:
         path = write_observation_cache(Path(out_dir) / f"{split}.npz", split, results)
         summary["cache"] = str(path)

@@ -52,7 +52,7 @@ __all__ = [
     "scenes_from_trajectories",
 ]
 
-CACHE_VERSION = 4
+CACHE_VERSION = 5  # 5: scenes record their splits (seen vs unseen floor plans)
 
 
 def grid_index(v: float) -> int:
@@ -93,6 +93,7 @@ class FloorPlanScene:
     statics: dict[str, StaticObject]
     pickupable_classes: set[str] = field(default_factory=set)
     task_ids: set[str] = field(default_factory=set)  # trajectories whose evidence is included
+    splits: set[str] = field(default_factory=set)  # the splits of those trajectories
 
     def merged_with(self, other: FloorPlanScene) -> FloorPlanScene:
         statics = dict(self.statics)
@@ -106,6 +107,7 @@ class FloorPlanScene:
             statics,
             self.pickupable_classes | other.pickupable_classes,
             self.task_ids | other.task_ids,
+            self.splits | other.splits,
         )
 
 
@@ -122,16 +124,31 @@ class _Collector:
         ] = []
         self.pickupable_classes: set[str] = set()
         self.task_ids: set[str] = set()
+        self.splits: set[str] = set()  # the splits the trajectories come from
 
     def add(self, d: Mapping[str, Any]) -> None:
+        """Everything one trajectory shows: its initial state and its expert's route."""
+        self.add_initial_state(d)
+        self.add_route(d)
+
+    def add_initial_state(self, d: Mapping[str, Any]) -> None:
+        """What the real environment shows any agent at the start of the episode: the start cell and the
+        classes of the pickupables placed (scene.object_poses). Nothing of the expert's route."""
         self.task_ids.add(str(d["task_id"]))
+        if d.get("split"):
+            self.splits.add(str(d["split"]))
         sc = d["scene"]
         for p in sc.get("object_poses", []):
             self.pickupable_classes.add(p["objectName"].split("_")[0])
         ia = sc["init_action"]
+        self.nav.add((grid_index(float(ia["x"])), grid_index(float(ia["z"]))))
+
+    def add_route(self, d: Mapping[str, Any]) -> None:
+        """What only the expert's actions reveal: the cells its MoveAhead actions reached, the objectIds it
+        and ALFRED's planner named, and where the planner says objects rest."""
+        ia = d["scene"]["init_action"]
         # the horizon does not matter for where the expert stands
         pose = AgentPose(grid_index(float(ia["x"])), grid_index(float(ia["z"])), round(float(ia["rotation"])) % 360, 0)
-        self.nav.add((pose.ix, pose.iz))
         for a in d["low_actions"]:
             act = a["action"]
             if act in MOTIONS:  # every expert action succeeded in AI2-THOR, so the motion model replays it
@@ -152,6 +169,15 @@ class _Collector:
                 rpos = _coord(cr[1])
                 opos = _coord(co[1]) if co and h["action"] == "PickupObject" else None
                 self.coord_receptacles.append((str(cr[0]), rpos, opos))
+
+    def update(self, other: _Collector) -> None:
+        """Add another collector's evidence (the union of what two sets of trajectories show)."""
+        self.nav |= other.nav
+        self.ids |= other.ids
+        self.coord_receptacles.extend(other.coord_receptacles)
+        self.pickupable_classes |= other.pickupable_classes
+        self.task_ids |= other.task_ids
+        self.splits |= other.splits
 
 
 def _coord(v: Any) -> tuple[float, float, float]:
@@ -194,7 +220,7 @@ def _finish(data_dir: Path, floor_plan: str, col: _Collector) -> FloorPlanScene:
         statics[oid] = StaticObject(
             oid, cls, pos, np.asarray(pts, dtype=np.float64), layout.openable.get(oid)
         )
-    return FloorPlanScene(floor_plan, nav, n_layout, statics, set(pick), set(col.task_ids))
+    return FloorPlanScene(floor_plan, nav, n_layout, statics, set(pick), set(col.task_ids), set(col.splits))
 
 
 def _nearest_static(
@@ -251,6 +277,7 @@ def _to_json(s: FloorPlanScene) -> dict[str, Any]:
         "layout_points": s.layout_points,
         "pickupable_classes": sorted(s.pickupable_classes),
         "task_ids": sorted(s.task_ids),
+        "splits": sorted(s.splits),
         "statics": [
             [o.object_id, o.cls, list(o.position), o.points.round(4).tolist(), o.interact_pose]
             for o in s.statics.values()
@@ -275,6 +302,7 @@ def _from_json(d: Mapping[str, Any]) -> FloorPlanScene:
         statics,
         set(d["pickupable_classes"]),
         set(d.get("task_ids", [])),
+        set(d.get("splits", [])),
     )
 
 
@@ -282,13 +310,18 @@ class SceneLibrary:
     """All floor plans of a data directory, reconstructed from every split present (never valid_unseen).
 
     Built once (about 10 s for ALFRED train + valid_seen) and cached as JSON under $SL3_CACHE
-    (default ~/.cache/sl3), keyed by the data files' names, sizes and times.
+    (default ~/.cache/sl3), keyed by the data files' names, sizes and times. A floor plan that no training
+    split covers is unseen: its scenes are built per episode the unseen way (sl3.sim.unseen), from the
+    split files other than train, which training therefore never reads. A library given its scenes
+    (`scenes=`, `from_trajectories`) uses them as they are.
     """
 
     def __init__(self, data_dir: Path | str, scenes: dict[str, FloorPlanScene] | None = None) -> None:
         self.data_dir = Path(data_dir)
         self._scenes = scenes
+        self._explicit = scenes is not None
         self._merged: dict[tuple[str, str], FloorPlanScene] = {}
+        self._episodes: dict[str, dict[str, Any]] | None = None  # unseen floor plan -> task_id -> evidence
         self.constants = load_constants(self.data_dir)
 
     @classmethod
@@ -314,6 +347,7 @@ class SceneLibrary:
                     continue  # held out by project rule
                 for _, obj, _err in read_records(split_path):
                     if obj is not None:
+                        obj["split"] = split_path.name[: -len(".jsonl.gz")]  # the file says, not the record
                         yield obj
 
         self._scenes = build_scenes(self.data_dir, records())
@@ -337,30 +371,68 @@ class SceneLibrary:
     def get(self, floor_plan: str) -> FloorPlanScene | None:
         return self._load().get(floor_plan)
 
+    def is_unseen(self, floor_plan: str) -> bool:
+        """No training split covers this floor plan (a library given its scenes has none unseen)."""
+        if self._explicit:
+            return False
+        from sl3.alfred.splits import TRAINING_SPLITS
+
+        base = self.get(floor_plan)
+        return base is None or not base.splits & set(TRAINING_SPLITS)
+
+    def prepare(self, trajectories: Iterable[Trajectory]) -> None:
+        """Load what these trajectories' scenes need (before forking workers)."""
+        fps = {t.scene.floor_plan for t in trajectories}
+        if any(self.is_unseen(fp) for fp in fps):
+            self._unseen_episodes()
+
+    def _unseen_episodes(self) -> dict[str, dict[str, Any]]:
+        if self._episodes is None:
+            from sl3.sim.unseen import read_episodes
+
+            eps = read_episodes(self.data_dir)
+            self._episodes = {fp: e for fp, e in eps.items() if self.is_unseen(fp)}
+        return self._episodes
+
     def for_trajectory(self, traj: Trajectory) -> FloorPlanScene:
-        """The floor plan of `traj`, always including the objects and positions of `traj` itself."""
-        base = self.get(traj.scene.floor_plan)
-        if base is not None and traj.task_id in base.task_ids:
+        """The floor plan of `traj`. Seen: always including the objects and positions of `traj` itself.
+        Unseen: built the unseen way, without traj's own route (sl3.sim.unseen)."""
+        fp = traj.scene.floor_plan
+        unseen = self.is_unseen(fp)
+        base = self.get(fp)
+        if not unseen and base is not None and traj.task_id in base.task_ids:
             return base
-        key = (traj.scene.floor_plan, traj.task_id)
+        key = (fp, traj.task_id)
         if key in self._merged:
             return self._merged[key]
-        own = scenes_from_trajectories(self.data_dir, [traj])[traj.scene.floor_plan]
-        merged = own if base is None else base.merged_with(own)
+        if unseen:
+            from sl3.sim.unseen import unseen_scene
+
+            merged = unseen_scene(self.data_dir, self._unseen_episodes().get(fp, {}), traj)
+        else:
+            own = scenes_from_trajectories(self.data_dir, [traj])[fp]
+            merged = own if base is None else base.merged_with(own)
         if len(self._merged) > 64:
             self._merged.clear()
         self._merged[key] = merged
         return merged
 
+    def sources(self, traj: Trajectory) -> dict[str, Any]:
+        """What traj's scene is built from (see sl3.sim.unseen.scene_sources)."""
+        fp = traj.scene.floor_plan
+        if self.is_unseen(fp):
+            others = set(self._unseen_episodes().get(fp, {})) - {traj.task_id}
+            return {"unseen": True, "layout": True, "other_episodes": len(others), "own_initial_state": True,
+                    "own_expert_route": False}
+        base = self.get(fp)
+        others = (base.task_ids if base is not None else set()) - {traj.task_id}
+        return {"unseen": False, "layout": True, "other_episodes": len(others), "own_initial_state": True,
+                "own_expert_route": True}
 
-def scene_sources(data_dir: Path | str, trajectories: Iterable[Trajectory]) -> dict[str, Any]:
+
+def scene_sources(data_dir: Path | str | SceneLibrary, trajectories: Iterable[Trajectory]) -> dict[str, Any]:
     """What the scenes of these episodes were built from, per floor plan (for `--json` outputs)."""
-    lib = SceneLibrary(data_dir)
-    out: dict[str, Any] = {}
-    for t in trajectories:
-        fp = t.scene.floor_plan
-        if fp not in out:
-            out[fp] = {"layout": True, "own_initial_state": True, "own_expert_route": True, "trajectories": 0}
-        out[fp]["trajectories"] += 1
-    del lib
-    return out
+    from sl3.sim.unseen import scene_sources as sources
+
+    lib = data_dir if isinstance(data_dir, SceneLibrary) else SceneLibrary(data_dir)
+    return sources(lib, list(trajectories))

@@ -1,0 +1,94 @@
+"""Scenes of unseen floor plans, built "the unseen way" (docs/design.md §2, docs/simulator.md).
+
+A floor plan that no training split (`sl3.alfred.splits.TRAINING_SPLITS`: train) covers is unseen. Its
+scene may use what the real environment would show any agent and never the evaluated episode's own expert
+route:
+
+- the layout files (navigable points, openable objects with their interaction poses);
+- every other episode of the same floor plan in any split (leave one episode out): their initial states and
+  their experts' routes, objectIds and planner coordinates;
+- the episode's own initial state: its start cell and the classes of the objects placed
+  (`scene.object_poses`, placed per episode by `sl3.sim.populate`).
+
+Nothing that only the episode's own low_actions or planner actions reveal (a cell its expert walked, an
+objectId only it names, a place where only its planner says an object rests) enters the scene. Seen floor
+plans keep their scene as before (every trajectory of the data directory, the episode's own included).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from sl3.alfred.records import Trajectory, trajectory_to_dict
+from sl3.alfred.splits import TRAINING_SPLITS
+
+if TYPE_CHECKING:
+    from sl3.sim.scene import FloorPlanScene, SceneLibrary, _Collector
+
+__all__ = ["read_episodes", "scene_sources", "unseen_scene"]
+
+
+def read_episodes(data_dir: Path, floor_plans: set[str] | None = None,
+                  splits: Iterable[str] | None = None) -> dict[str, dict[str, _Collector]]:
+    """floor plan -> task_id -> what that one episode shows (initial state and expert route), from every
+    split file but the training ones (an unseen floor plan occurs in none of them by definition).
+    floor_plans: keep only these (None: all); splits: read these split files instead (benchmarks)."""
+    from sl3.alfred.data import read_records
+    from sl3.sim.scene import _Collector
+
+    out: dict[str, dict[str, _Collector]] = {}
+    for path in sorted(Path(data_dir).glob("*.jsonl.gz")):
+        split = path.name[: -len(".jsonl.gz")]
+        if (split in TRAINING_SPLITS) if splits is None else (split not in set(splits)):
+            continue
+        for _, obj, _err in read_records(path):
+            if obj is None:
+                continue
+            fp = str(obj["scene"]["floor_plan"])
+            if floor_plans is not None and fp not in floor_plans:
+                continue
+            obj["split"] = split
+            col = _Collector()
+            col.add(obj)
+            out.setdefault(fp, {})[str(obj["task_id"])] = col
+    return out
+
+
+def unseen_scene(data_dir: Path, episodes: Mapping[str, _Collector], traj: Trajectory) -> FloorPlanScene:
+    """The scene of traj's (unseen) floor plan: the layout, every other episode of `episodes`, and traj's
+    own initial state; never traj's own route."""
+    from sl3.sim.scene import _Collector, _finish
+
+    col = _Collector()
+    for task_id, c in episodes.items():
+        if task_id != traj.task_id:
+            col.update(c)
+    col.add_initial_state(trajectory_to_dict(traj))
+    return _finish(Path(data_dir), traj.scene.floor_plan, col)
+
+
+def scene_sources(lib: SceneLibrary, trajectories: Iterable[Trajectory]) -> dict[str, Any]:
+    """What the scenes of these episodes were built from, for `--json` outputs: per floor plan whether it
+    is unseen, and whether its scenes used the layout, other episodes (how many), the episode's own
+    initial state and the episode's own expert route; the top level sums it up over all episodes
+    ("other_episodes": the fewest any scene used)."""
+    by_fp: dict[str, dict[str, Any]] = {}
+    for t in trajectories:
+        src = lib.sources(t)
+        row = by_fp.setdefault(t.scene.floor_plan, {**src, "trajectories": 0})
+        row["trajectories"] += 1
+        row["other_episodes"] = min(row["other_episodes"], src["other_episodes"])
+        row["own_expert_route"] = row["own_expert_route"] or src["own_expert_route"]
+    rows = list(by_fp.values())
+    return {
+        "layout": all(r["layout"] for r in rows),
+        "other_episodes": min((r["other_episodes"] for r in rows), default=0),
+        "own_initial_state": all(r["own_initial_state"] for r in rows),
+        "own_expert_route": any(r["own_expert_route"] for r in rows),
+        "unseen_floor_plans": sorted(fp for fp, r in by_fp.items() if r["unseen"]),
+        "unseen_trajectories": sum(r["trajectories"] for r in rows if r["unseen"]),
+        "trajectories": sum(r["trajectories"] for r in rows),
+        "by_floor_plan": dict(sorted(by_fp.items())),
+    }
