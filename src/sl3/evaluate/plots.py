@@ -1,119 +1,226 @@
-"""The report's figures (PNG, matplotlib's Agg backend): the supervision curve (paper Figure 6), per-type
-bars of online subtask success (Table 2a), and one demonstration's inferred segmentation and labels drawn
-as in the paper's Figure 5."""
+"""The report's figures (PNG, matplotlib's Agg backend): per-type bars of online subtask success with the
+paper's figures as markers (Table 2a), the supervision curve (paper Figure 6), and a few demonstrations'
+inferred segmentations against gold (paper Figure 5, drawn by sl3.evaluate.segfigure)."""
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
-from sl3.evaluate.tables import COLUMNS  # noqa: E402
+from sl3.evaluate import paper  # noqa: E402
+from sl3.evaluate.metrics import type_mean  # noqa: E402
+from sl3.evaluate.segfigure import Panel, Row, draw_segmentations  # noqa: E402
+from sl3.evaluate.tables import COLUMNS, avg_rate, with_ci  # noqa: E402
+
+DPI = 110
 
 
-def subtask_bars(results: dict[str, dict[str, Any]], path: Path) -> Path | None:
-    names = [n for n, r in results.items() if r.get("online", {}).get("by_type")]
+@dataclass(frozen=True)
+class ReportFigure:
+    """One figure of the report: its heading, file and the sentence under it."""
+
+    title: str
+    path: Path
+    caption: str
+
+
+def subtask_bars_figure(results: dict[str, dict[str, Any]], section: str = "online") -> Figure | None:
+    """Grouped bars, one group per column (Avg = the per-type mean, then the eight types), one bar per
+    model with its 95% Wilson interval; the paper's figure for the same model and column as a diamond
+    on the bar. None when no model has per-type results."""
+    names = [n for n, r in results.items() if (r.get(section) or {}).get("by_type")]
     if not names:
         return None
-    fig, ax = plt.subplots(figsize=(10, 4))
+    cols = ["Avg", *COLUMNS]
+    # width from the number of bars (each about 0.22 in), height fixed: legible at 110 dpi for 1-7 models
+    fig, ax = plt.subplots(figsize=(min(15.0, 1.0 + len(cols) * (0.35 + 0.22 * len(names))), 4.4), dpi=DPI)
     width = 0.8 / len(names)
+    colours = plt.cm.tab10.colors
+    marked = False
     for i, n in enumerate(names):
-        by = results[n]["online"]["by_type"]
-        vals = [100 * (by.get(c, {}).get("rate") or 0.0) for c in COLUMNS]
-        ax.bar([x + i * width for x in range(len(COLUMNS))], vals, width, label=n)
-    ax.set_xticks([x + width * (len(names) - 1) / 2 for x in range(len(COLUMNS))], COLUMNS)
-    ax.set_ylabel("online subtask success (%)")
-    ax.set_ylim(0, 100)
-    ax.legend(fontsize=8)
-    ax.set_title("Online subtask success by type")
+        by = results[n][section]["by_type"]
+        rates = [avg_rate(by)] + [with_ci(by.get(c)) for c in COLUMNS]
+        xs = [x - 0.4 + width * (i + 0.5) for x in range(len(cols))]
+        vals = [100 * (r["rate"] or 0.0) if r else 0.0 for r in rates]
+        err = [[max(0.0, v - 100 * r["ci95"][0]) if r and r.get("ci95") else 0.0 for v, r in zip(vals, rates)],
+               [max(0.0, 100 * r["ci95"][1] - v) if r and r.get("ci95") else 0.0 for v, r in zip(vals, rates)]]
+        ax.bar(xs, vals, width * 0.92, color=colours[i % 10], label=f"ours: {n}", yerr=err,
+               error_kw={"elinewidth": 0.8, "capsize": 2, "ecolor": "0.25"})
+        prow = paper.TABLE_2A.get(n) if section == "online" else None
+        if prow:
+            ax.scatter(xs, [prow[c] for c in cols], marker="D", s=34, facecolor="white", edgecolor="black",
+                       linewidth=1.2, zorder=4, label=None if marked else "paper (Sharma et al. 2022), same model")
+            marked = True
+    counts = _counts(results, names, section)
+    ax.set_xticks(range(len(cols)), [f"{c}\n{counts.get(c, '')}" for c in cols], fontsize=9)
+    ax.axvline(0.5, color="0.7", lw=0.8)  # Avg is a summary, not a type
+    ax.set_xlim(-0.5, len(cols) - 0.5)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel(f"{section} subtask success (%)", fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    ax.set_axisbelow(True)
+    ax.set_title(f"{section.capitalize()} subtask success by type (Avg: mean of the per-type rates; "
+                 "whiskers: 95% intervals)", fontsize=10)
+    handles, labels = ax.get_legend_handles_labels()
+    order = sorted(range(len(labels)), key=lambda k: labels[k].startswith("paper"))  # ours first, then the paper
+    ax.legend([handles[k] for k in order], [labels[k] for k in order], fontsize=8, loc="upper center",
+              bbox_to_anchor=(0.5, -0.16), ncol=min(5, len(names) + int(marked)), frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
-def supervision_curve(supervision: dict[float, dict[str, Any]], path: Path) -> Path | None:
-    pts = sorted((f, s["mean"]["rate"]) for f, s in supervision.items() if s.get("mean", {}).get("rate") is not None)
-    if not pts:
+def _counts(results: dict[str, dict[str, Any]], names: Sequence[str], section: str) -> dict[str, str]:
+    """'n=83' under each column (a range when the models' counts differ)."""
+    out = {}
+    for c in ["Avg", *COLUMNS]:
+        ns = [(type_mean(results[n][section]["by_type"]) if c == "Avg" else results[n][section]["by_type"].get(c, {}))
+              .get("n") for n in names]
+        ns = [x for x in ns if x is not None]
+        if ns:
+            out[c] = f"n={min(ns)}" if min(ns) == max(ns) else f"n={min(ns)}–{max(ns)}"
+    return out
+
+
+def supervision_curve_figure(supervision: dict[float, dict[str, Any]]) -> Figure | None:
+    """Offline accuracy against the annotated fraction: Avg (per-type mean, as the paper's Table 3) and
+    pooled, each with its 95% band."""
+    fs = sorted(f for f, s in supervision.items() if (s.get("mean") or {}).get("rate") is not None)
+    if not fs:
         return None
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.plot([100 * f for f, _ in pts], [100 * v for _, v in pts], marker="o")
+    fig, ax = plt.subplots(figsize=(5.8, 3.9), dpi=DPI)
+    xs = [100 * f for f in fs]
+    series = [("ours Avg (per-type mean)", [avg_rate(supervision[f]["by_type"]) if supervision[f].get("by_type")
+                                            else None for f in fs]),
+              ("ours pooled", [with_ci(supervision[f]["mean"]) for f in fs])]
+    for label, rs in series:
+        if not all(r and r.get("rate") is not None for r in rs):
+            continue
+        line, = ax.plot(xs, [100 * r["rate"] for r in rs], marker="o", label=label)
+        if all(r.get("ci95") for r in rs):
+            ax.fill_between(xs, [100 * r["ci95"][0] for r in rs], [100 * r["ci95"][1] for r in rs],
+                            color=line.get_color(), alpha=0.18, lw=0)
     ax.set_xscale("log")
-    ax.set_xlabel("annotated demonstrations (%)")
+    ax.set_xticks(xs, [f"{x:g}" for x in xs])
+    ax.minorticks_off()
+    ax.set_ylim(0, 100)
+    ax.set_xlabel("annotated training demonstrations (%)")
     ax.set_ylabel("offline subtask accuracy (%)")
-    ax.set_title("Supervision curve (paper Fig. 6)")
+    ax.set_title("Supervision curve (paper Fig. 6); bands: 95% intervals", fontsize=10)
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
-def segmentation_figure(run_dir: Path, path: Path, data: str | None = None) -> Path | None:
-    """One unannotated train demonstration: its inferred segments (colours), labels, and the gold cuts."""
-    from sl3.alfred.language import action_text
+# -- the segmentation figure's data: a run's segmentations of unannotated train demonstrations -------------
+
+_NAV = {"MoveAhead": "ahead", "RotateLeft": "left", "RotateRight": "right", "LookUp": "up", "LookDown": "down"}
+_VERB = {"PickupObject": "pick", "OpenObject": "open", "CloseObject": "close", "ToggleObjectOn": "on",
+         "ToggleObjectOff": "off", "SliceObject": "slice"}
+
+
+def abbreviate(spec: Any) -> str:
+    """Short action name for the figure: 'ahead', 'pick Pen', 'put Pen→Plate' (classes as ALFRED spells them)."""
+    if spec.action in _NAV:
+        return _NAV[spec.action]
+    if spec.action == "PutObject":
+        return f"put {spec.object_class}→{spec.receptacle_class}"
+    return f"{_VERB.get(spec.action, spec.action)} {spec.object_class or ''}".strip()
+
+
+def _rows_agree(pred: Row, gold: Row, n: int) -> float:
+    """Fraction of actions in the same-numbered segment in both rows (the action-level accuracy)."""
+    def index(row: Row) -> list[int]:
+        return [j for j, (a, b) in enumerate(row.segments) for _ in range(a, b)]
+    p, g = index(pred), index(gold)
+    return sum(x == y for x, y in zip(p, g)) / n if n else 0.0
+
+
+def segmentation_panels(run_dir: Path, data: str | None = None, count: int = 3) -> tuple[list[Panel], str]:
+    """Up to `count` unannotated train demonstrations of the run's last labelled segmentation (of different
+    task types, 5-9 segments, short ones first so the figure stays readable), and the iteration's name."""
+    from sl3.alfred.data import load_split
+    from sl3.alfred.demos import build_demonstrations
+    from sl3.alfred.paths import resolve_data_dir
     from sl3.segment.io import read_segmentations
-    from sl3.train.checkpoint import RunState
 
     segdir = Path(run_dir) / "segmentations"
     files = sorted(segdir.glob("it*.jsonl")) if segdir.exists() else []
     files = [f for f in files if f.name.count(".") == 1]  # it{t}.jsonl: after labelling
     if not files:
-        return None
-    import json
-
-    manifest = json.loads((Path(run_dir) / "manifest.json").read_text())
-    unann = set(manifest["unannotated"])
+        return [], ""
+    unann = set(json.loads((Path(run_dir) / "manifest.json").read_text())["unannotated"])
     segs = [s for s in read_segmentations(files[-1]) if s.demo_id in unann and s.labels]
     if not segs:
-        return None
-    seg = sorted(segs, key=lambda s: (abs(s.num_segments - 7), s.demo_id))[0]
-    from sl3.alfred.data import load_split
-    from sl3.alfred.demos import build_demonstrations
-    from sl3.alfred.paths import resolve_data_dir
-
+        return [], ""
     cfg = json.loads((Path(run_dir) / "config.json").read_text())
-    res = load_split(resolve_data_dir(data or cfg.get("data", {}).get("dir") if isinstance(cfg.get("data"), dict) else cfg.get("data")), "train")
-    task = seg.demo_id.split(":")[0]
-    demo = next(d for d in build_demonstrations(t for t in res.trajectories if t.task_id == task)
-                if d.demo_id == seg.demo_id)
-    texts = [action_text(a) for a in demo.actions]
-    n = len(texts)
-    fig, ax = plt.subplots(figsize=(12, 2.2 + 0.12 * n))
-    colors = plt.cm.tab10.colors
-    for j, (a, b) in enumerate(seg.segments()):
-        ax.barh(0, b - a, left=a, color=colors[j % 10], alpha=0.8, height=0.6)
-        ax.text((a + b) / 2, 0.45, seg.labels[j], ha="center", va="bottom", fontsize=7, rotation=25)
-    for g in demo.gold_boundaries:
-        ax.axvline(g, color="black", ls="--", lw=1)
-    ax.set_xlim(0, n)
-    ax.set_ylim(-0.6, 2.0)
-    ax.set_yticks([])
-    ax.set_xticks(range(n), texts, rotation=90, fontsize=6)
-    ax.set_title(f"Inferred segments and labels of unannotated demo {seg.demo_id} ({RunState.load(run_dir).done[-1]})"
-                 f" — goal: {demo.goal}  (dashed: gold boundaries)", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    cfg_data = cfg.get("data", {}).get("dir") if isinstance(cfg.get("data"), dict) else cfg.get("data")
+    trajs = {t.task_id: t for t in load_split(resolve_data_dir(data or cfg_data), "train").trajectories}
+    ranked = sorted(segs, key=lambda s: (not 5 <= s.num_segments <= 9, s.n_actions > 60, abs(s.n_actions - 40),
+                                          s.demo_id))
+    panels: list[Panel] = []
+    seen_types: set[str] = set()
+    for s in ranked:
+        t = trajs.get(s.demo_id.split(":")[0])
+        if t is None or t.task_type in seen_types:
+            continue
+        demo = next((d for d in build_demonstrations([t]) if d.demo_id == s.demo_id), None)
+        if demo is None or len(demo.actions) != s.n_actions:
+            continue
+        seen_types.add(t.task_type)
+        edges = [0, *demo.gold_boundaries, s.n_actions]
+        gold = Row(tuple(zip(edges[:-1], edges[1:])), tuple(demo.descriptions))
+        pred = Row(tuple(s.segments()), tuple(s.labels or ()))
+        agree = _rows_agree(pred, gold, s.n_actions)
+        panels.append(Panel(f"goal: “{demo.goal}”", tuple(abbreviate(a) for a in demo.actions), pred, gold,
+                            note=f"{s.demo_id}, {t.task_type}, {s.n_actions} actions; {100 * agree:.0f}% of the "
+                                 "actions in the gold segment of the same number"))
+        if len(panels) == count:
+            break
+    return panels, files[-1].stem.replace("it", "iteration ")
+
+
+def _save(fig: Figure | None, path: Path) -> Path | None:
+    if fig is None:
+        return None
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
 
 def make_plots(out: Path, results: dict[str, dict[str, Any]], supervision: dict[float, dict[str, Any]],
-               run_dirs: dict[str, Path]) -> dict[str, Path]:
-    figs: dict[str, Path] = {}
-    p = subtask_bars(results, out / "subtask_success.png")
+               run_dirs: dict[str, Path], data: str | None = None) -> list[ReportFigure]:
+    """Write the report's PNGs into `out`; the figures written, in the report's order."""
+    figs: list[ReportFigure] = []
+    p = _save(subtask_bars_figure(results), out / "subtask_success.png")
     if p:
-        figs["Online subtask success by type"] = p
-    p = supervision_curve(supervision, out / "supervision_curve.png")
+        figs.append(ReportFigure("Online subtask success by type", p,
+                            "Bars: ours, whiskers their 95% intervals (Wilson; MOVER-Wilson for Avg); white "
+                            "diamonds: the paper's figure for the same model (Table 2a; AI2-THOR with images, so a reference, not like-for-like). n under each "
+                            "type: subtask episodes."))
+    p = _save(supervision_curve_figure(supervision), out / "supervision_curve.png")
     if p:
-        figs["Supervision curve"] = p
+        figs.append(ReportFigure("Supervision curve", p, "Offline subtask accuracy against the fraction of annotated "
+                            "training demonstrations: Avg (per-type mean, 95% MOVER-Wilson band) and pooled (95% "
+                            "Wilson band)."))
     sl3_runs = [d for n, d in run_dirs.items() if n.startswith("(SL)^3")]
     if sl3_runs:
-        p = segmentation_figure(sl3_runs[0], out / "segmentation_example.png")
-        if p:
-            figs["An inferred segmentation (paper Figure 5)"] = p
+        panels, when = segmentation_panels(sl3_runs[0], data)
+        if panels:
+            path = out / "segmentation_example.png"
+            plt.close(draw_segmentations(panels, path).fig)
+            figs.append(ReportFigure("Inferred segmentations and labels (paper Figure 5)", path,
+                                f"Unannotated train demonstrations after {when}: the top row of each panel is "
+                                "(SL)^3's segmentation and its generated labels, the row under it the gold "
+                                "segments with the human step descriptions (never seen in training); segments "
+                                "of the same number share a colour. Beneath: each action (grey: navigation), "
+                                "dotted lines at the gold cuts."))
     return figs

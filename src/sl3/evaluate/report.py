@@ -14,8 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sl3.evaluate import paper
-from sl3.evaluate.metrics import type_mean
-from sl3.evaluate.tables import COLUMNS, SUBTASK_HEADER, md_table, pct, subtask_row
+from sl3.evaluate.tables import COLUMNS, FULL_HEADER, avg_rate, counts_row, md_table, pct, subtask_row_full
 from sl3.policies import policy_class
 from sl3.train.checkpoint import RunState, read_metrics
 from sl3.train.config import TrainConfig
@@ -128,7 +127,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
             run_dir = train_variant(preset, v, out, data, 0, obs_cache, extra)
             supervision[f] = evaluate_variant(run_dir, out, v.key, split, data, limit, ("offline",))["offline"]
     wall = time.time() - t0
-    report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds)
+    report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds, data)
     return {"report": str(report), "wall_s": round(wall, 1), "variants": list(results)}
 
 
@@ -139,8 +138,11 @@ def _mean_rate(rs: list[dict[str, Any] | None]) -> dict[str, Any] | None:
     vals = [r["rate"] for r in rs]
     # one seed: keep its Wilson interval; several: the mean and the spread (max - min) over seeds
     one = len(vals) == 1
-    return {"rate": sum(vals) / len(vals), "n": rs[0]["n"], "ci95": rs[0].get("ci95") if one else None,
-            "spread": None if one else max(vals) - min(vals)}
+    out = {"rate": sum(vals) / len(vals), "n": rs[0]["n"], "ci95": rs[0].get("ci95") if one else None,
+           "spread": None if one else max(vals) - min(vals)}
+    if "types" in rs[0]:  # a per-type mean: no Wilson interval of its own (tables.with_ci)
+        out["types"] = rs[0]["types"]
+    return out
 
 
 def _timing_lines(results: dict[str, list[dict[str, Any]]], run_dirs: dict[str, Path], wall: float) -> list[str]:
@@ -161,7 +163,7 @@ def _timing_lines(results: dict[str, list[dict[str, Any]]], run_dirs: dict[str, 
 
 def write_report(out: Path, preset: str, split: str, results: dict[str, list[dict[str, Any]]],
                  curves: dict[str, list[dict[str, Any]]], supervision: dict[float, dict[str, Any]],
-                 run_dirs: dict[str, Path], wall: float, seeds: int) -> Path:
+                 run_dirs: dict[str, Path], wall: float, seeds: int, data: str | None = None) -> Path:
     from sl3.evaluate import plots
 
     first = {k: v[0] for k, v in results.items()}
@@ -180,26 +182,29 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
     # Table 2a
     rows = []
     for name, res in first.items():
-        rows.append(subtask_row(f"ours: {name}", res.get("online")))
+        rows.append(subtask_row_full(f"ours: {name}", res.get("online")))
         prow = paper.TABLE_2A.get(name)
         if prow:
             rows.append([f"paper: {name}", f"{prow['Avg']:.0f}", "–"] + [f"{prow[c]:.0f}" for c in COLUMNS])
     lines += [f"## Table 2a — online subtask success rate (%), {split}", "",
-              "Avg: the mean of the eight per-type rates, as in the paper; All: pooled over every subtask.", "",
-              md_table(SUBTASK_HEADER, rows), ""]
-    n_line = ", ".join(f"{c}: {v['n']}" for c, v in (any_res.get("online") or {}).get("by_type", {}).items())
+              "Avg: the mean of the eight per-type rates, as in the paper (95% MOVER-Wilson interval: the per-type "
+              "Wilson intervals combined); pooled: over every subtask, so GoTo, the largest type, dominates it "
+              "(95% Wilson interval). n: subtask episodes.", "",
+              md_table(FULL_HEADER, rows), ""]
+    n_line = counts_row(any_res.get("online"))
     lines += [f"Subtask episodes per type: {n_line}.", ""]
     # Table 2b
     rows = []
     for name, res in first.items():
-        e = res.get("end_to_end", {})
-        rows.append([f"ours: {name}", pct(e.get("success_rate")), _fmt_paper(paper.TABLE_2B.get(name))])
-        ep = res.get("end_to_end_planner", {})
-        if "success_rate" in ep:
-            pname = name.replace("(SL)^3", "(SL)^3+planner")
-            rows.append([f"ours: {pname}", pct(ep["success_rate"]), _fmt_paper(paper.TABLE_2B.get(pname))])
+        for key, label in (("end_to_end", name), ("end_to_end_planner", name.replace("(SL)^3", "(SL)^3+planner"))):
+            e = res.get(key) or {}
+            if "success_rate" in e:
+                avg = avg_rate(e["by_task_type"]) if e.get("by_task_type") else None
+                rows.append([f"ours: {label}", pct(avg), pct(e["success_rate"]), _fmt_paper(paper.TABLE_2B.get(label))])
     lines += [f"## Table 2b — end-to-end task success rate (%), {split}", "",
-              md_table(["model", "ours SR (episodes)", "paper SR"], rows), ""]
+              "Avg: the mean over the task types (95% MOVER-Wilson interval); pooled: over every episode, as the "
+              "paper reports it (95% Wilson interval). n: episodes.", "",
+              md_table(["model", "ours Avg [95% CI] (n)", "ours pooled [95% CI] (n)", "paper SR"], rows), ""]
     skipped = (any_res.get("end_to_end") or {}).get("skipped_goal_at_start")
     if skipped:
         lines += [f"Not scored: {skipped} episode{'s' if skipped != 1 else ''} whose goal already holds in the "
@@ -208,16 +213,16 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
     rows = []
     for name in first:
         offs = [r.get("offline", {}) for r in results[name]]
-        avg = _mean_rate([type_mean(o["by_type"]) if "by_type" in o else None for o in offs])
+        avg = _mean_rate([avg_rate(o["by_type"]) if "by_type" in o else None for o in offs])
         rows.append([name, pct(avg), pct(_mean_rate([o.get("mean") for o in offs])),
                      _fmt_paper(paper.TABLE_3.get(name))])
     lines += [f"## Table 3 — offline subtask accuracy (%), {split}", "",
-              "Avg: the mean of the per-type rates, as the paper averages; pooled: over every subtask (GoTo, the "
-              "largest type, dominates it).", "",
-              md_table(["model", "ours Avg (subtasks)", "ours pooled [95% CI] (subtasks)", "paper Avg"], rows), ""]
-    off_rows = [subtask_row(n, r.get("offline")) for n, r in first.items()]
-    lines += ["Offline accuracy by subtask type (Avg: mean of the per-type rates; All: pooled, as in Table 3 above):",
-              "", md_table(SUBTASK_HEADER, off_rows), ""]
+              "Avg: the mean of the per-type rates, as the paper averages (95% MOVER-Wilson interval); pooled: over "
+              "every subtask, GoTo, the largest type, dominating it (95% Wilson interval). n: subtasks.", "",
+              md_table(["model", "ours Avg [95% CI] (n)", "ours pooled [95% CI] (n)", "paper Avg"], rows), ""]
+    off_rows = [subtask_row_full(n, r.get("offline")) for n, r in first.items()]
+    lines += ["Offline accuracy by subtask type (Avg and pooled as in Table 3 above):",
+              "", md_table(FULL_HEADER, off_rows), "", f"Subtasks per type: {counts_row(any_res.get('offline'))}.", ""]
     # plans and segmentation
     rows = []
     for name, res in first.items():
@@ -245,16 +250,36 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
         lines += [f"Trained executor's DP segmentation of {split} (gold descriptions given):", "",
                   md_table(["model", "accuracy", "boundary F1", "demos"], rows), ""]
     # figures
-    figs = plots.make_plots(out, first, supervision, run_dirs)
+    figs = plots.make_plots(out, first, supervision, run_dirs, data)
     if supervision:
         rows = [[f"{f:.0%}", pct(s.get("mean"))] for f, s in sorted(supervision.items())]
         lines += [f"## Figure 6 — supervision curve (offline accuracy vs fraction annotated), {split}", "",
                   md_table(["annotated", "offline accuracy"], rows), ""]
-    for title, path in figs.items():
-        lines += [f"### {title}", "", f"![{title}]({path.name})", ""]
+    for f in figs:
+        lines += [f"### {f.title}", "", f"![{f.title}]({f.path.name})", "", f.caption, ""]
     report = out / "report.md"
     report.write_text("\n".join(lines))
     return report
+
+
+def report_from_runs(out: Path, preset: str = "quick", split: str = "valid_seen", data: str | None = None) -> Path:
+    """Rewrite OUT/report.md and its figures from what `reproduce` left in OUT (runs/KEY and
+    eval/KEY.json, seed 0), training and evaluating nothing: for new tables or figures of finished runs."""
+    out = Path(out)
+    results: dict[str, list[dict[str, Any]]] = {}
+    curves: dict[str, list[dict[str, Any]]] = {}
+    run_dirs: dict[str, Path] = {}
+    for v in variants_for(preset):
+        run_dir, ev = out / "runs" / v.key, out / "eval" / f"{v.key}.json"
+        if not (run_dir / "config.json").exists() or not ev.exists():
+            continue
+        run_dirs[v.name] = run_dir
+        results[v.name] = [json.loads(ev.read_text())]
+        if policy_class(v.overrides.get("algorithm.policy", "sl3")).segments:
+            curves[v.name] = segmentation_curve(run_dir)
+    if not results:
+        raise FileNotFoundError(f"no finished run with its evaluation under {out}/runs and {out}/eval")
+    return write_report(out, preset, split, results, curves, {}, run_dirs, 0.0, 1, data)
 
 
 def _fmt_paper(v: float | None) -> str:

@@ -4,19 +4,47 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-from sl3.evaluate.metrics import SUBTASK_COLUMNS, type_mean
+from sl3.evaluate.metrics import SUBTASK_COLUMNS, Rate, type_mean
 
 COLUMNS = list(SUBTASK_COLUMNS.values())
 
 
-def pct(r: dict[str, Any] | None) -> str:
-    """'12.3 [8.1–17.9] (n=59)': the rate, its 95% Wilson interval when known, its count (in %)."""
+def with_ci(r: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The rate with its 95% Wilson interval, computed from rate and n when the record has none (evaluation
+    JSON written before intervals were recorded: rate * n recovers the success count, rates keep 4 digits)."""
+    if (not r or r.get("rate") is None or r.get("ci95") or not r.get("n") or "types" in r
+            or r.get("spread") is not None):  # a per-type mean or a mean over seeds: not one binomial
+        return r
+    ci = Rate(round(r["rate"] * r["n"]), r["n"]).interval()
+    return {**r, "ci95": None if ci is None else [round(ci[0], 4), round(ci[1], 4)]}
+
+
+def avg_rate(by_type: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The paper's Avg (the mean of the per-type rates) with a 95% interval. A mean of K independent
+    proportions has no Wilson interval of its own; this is the MOVER-Wilson one (Zou & Donner 2008): the
+    per-type Wilson intervals recombined, lower = Avg - sqrt(sum((p_k - l_k)^2)) / K and upper likewise, so
+    it stays inside [0, 1] and is not degenerate when a type is at 0% or 100%."""
+    out = dict(type_mean(by_type))
+    typed = [with_ci(v) for v in by_type.values() if v.get("rate") is not None]
+    if out["rate"] is None or not typed or not all(v.get("ci95") for v in typed):
+        return {**out, "ci95": None}
+    k, m = len(typed), out["rate"]
+    lo = m - sum((v["rate"] - v["ci95"][0]) ** 2 for v in typed) ** 0.5 / k
+    hi = m + sum((v["ci95"][1] - v["rate"]) ** 2 for v in typed) ** 0.5 / k
+    return {**out, "ci95": [round(max(0.0, lo), 4), round(min(1.0, hi), 4)]}
+
+
+def pct(r: dict[str, Any] | None, digits: int = 1, n: bool = True) -> str:
+    """'12.3 [8.1–17.9] (n=59)': the rate, its 95% Wilson interval, its count (in %). Records without an
+    interval get one from rate and n (with_ci)."""
     if not r or r.get("rate") is None:
         return "–"
+    r = with_ci(r) or r
     ci = r.get("ci95")
-    band = f" [{100 * ci[0]:.1f}–{100 * ci[1]:.1f}]" if ci else ""
+    band = f" [{100 * ci[0]:.{digits}f}–{100 * ci[1]:.{digits}f}]" if ci else ""
     spread = f" ±{100 * r['spread'] / 2:.1f} over seeds" if r.get("spread") is not None else ""
-    return f"{100 * r['rate']:.1f}{band}{spread} (n={r['n']})"
+    count = f" (n={r['n']})" if n else ""
+    return f"{100 * r['rate']:.{digits}f}{band}{spread}{count}"
 
 
 def pct_short(r: dict[str, Any] | None) -> str:
@@ -43,6 +71,18 @@ def subtask_row(name: str, res: dict[str, Any] | None) -> list[str]:
     return [name, pct_short(type_mean(by)), pct_short(res["mean"])] + [pct_short(by.get(c)) for c in COLUMNS]
 
 
+FULL_HEADER = ["model", "Avg [95% CI] (n)", "pooled [95% CI] (n)"] + [f"{c} [95% CI]" for c in COLUMNS]
+
+
+def subtask_row_full(name: str, res: dict[str, Any] | None) -> list[str]:
+    """A row under FULL_HEADER: Avg (per-type mean) and pooled with their intervals and counts, then each
+    type's rate and Wilson interval (its count is in the line under the table: counts_row)."""
+    if not res or "by_type" not in res:
+        return [name, "–", "–"] + ["–"] * len(COLUMNS)
+    by = res["by_type"]
+    return [name, pct(avg_rate(by)), pct(res.get("mean"))] + [pct(by.get(c), 0, n=False) for c in COLUMNS]
+
+
 def counts_row(res: dict[str, Any] | None) -> str:
     if not res or "by_type" not in res:
         return ""
@@ -55,7 +95,8 @@ def render_evaluation(r: dict[str, Any]) -> str:
     for key, title in (("offline", "Offline subtask accuracy (%)"), ("online", "Online subtask success (%)")):
         if key in r and "mean" in r[key]:
             out += [f"## {title}", md_table(SUBTASK_HEADER, [subtask_row(r["variant"], r[key])]),
-                    f"subtasks per type: {counts_row(r[key])}", ""]
+                    f"Avg (mean of the per-type rates) {pct(avg_rate(r[key]['by_type']))}; pooled "
+                    f"{pct(r[key]['mean'])}; 95% intervals", f"subtasks per type: {counts_row(r[key])}", ""]
     if "plan" in r:
         p = r["plan"]
         if "step" in p:
