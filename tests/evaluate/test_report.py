@@ -1,0 +1,78 @@
+"""The report's tables: every rate with Avg (per-type mean) beside pooled, a 95% interval and n; the
+figures it links exist. Synthetic evaluation results, no training."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from sl3.evaluate.metrics import Rate
+from sl3.evaluate.report import write_report
+from sl3.evaluate.tables import COLUMNS, avg_rate, pct, with_ci
+
+RATE = r"\d+\.\d \[\d+\.\d–\d+\.\d\] \(n=\d+\)"  # '57.7 [48.9–63.5] (n=380)'
+
+
+def _section(k: int, n: int) -> dict:
+    by = {c: Rate(min(n, k + i), n).to_json() for i, c in enumerate(COLUMNS)}
+    pooled = Rate(sum(min(n, k + i) for i in range(len(COLUMNS))), n * len(COLUMNS)).to_json()
+    return {"mean": pooled, "by_type": by}
+
+
+def _evaluation(k: int) -> dict:
+    e2e = {"success_rate": Rate(k, 40).to_json(), "by_task_type": {"pick": Rate(k // 2, 20).to_json(),
+                                                                   "heat": Rate(k - k // 2, 20).to_json()}}
+    return {"trajectories": 40, "online": _section(k, 12), "offline": _section(k // 2, 12), "end_to_end": e2e,
+            "end_to_end_planner": e2e, "plan": {"step": Rate(k, 90).to_json(), "plan": Rate(1, 40).to_json(),
+                                                "skill_step": Rate(k, 90).to_json(), "skill_plan": Rate(2, 40).to_json()}}
+
+
+def test_every_table_gives_avg_beside_pooled_with_intervals_and_n(tmp_path: Path) -> None:
+    results = {"(SL)^3 (10%)": [_evaluation(6)], "seq2seq": [_evaluation(2)]}
+    report = write_report(tmp_path, "quick", "valid_seen", results, {}, {}, {}, 1.0, 1).read_text()
+    for title in ("Table 2a", "Table 2b", "Table 3"):
+        block = report.split(f"## {title}")[1].split("\n## ")[0]
+        header = next(line for line in block.splitlines() if line.startswith("| model"))
+        assert "Avg [95% CI] (n)" in header and "pooled [95% CI] (n)" in header, title
+        cols = [c.strip() for c in header.strip("|").split("|")]
+        ia, ip = (next(i for i, c in enumerate(cols) if key in c) for key in ("Avg [", "pooled ["))
+        ours = [line for line in block.splitlines() if line.startswith("| ours") or line.startswith("| (SL)")
+                or line.startswith("| seq2seq")]
+        assert ours, title
+        for line in ours:
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            assert re.fullmatch(RATE, cells[ia]) and re.fullmatch(RATE, cells[ip]), (title, line)
+    # Table 2a keeps the paper's rows beside ours, and every type's cell carries its interval
+    assert "| paper: (SL)^3 (10%) | 50 |" in report and "| paper: seq2seq | 25 |" in report
+    row = next(line for line in report.splitlines() if line.startswith("| ours: seq2seq"))
+    assert len(re.findall(r"\d+ \[\d+–\d+\]", row)) == len(COLUMNS)
+    assert "Subtask episodes per type: Clean 12" in report
+    # the bar chart is written, linked and captioned
+    assert (tmp_path / "subtask_success.png").exists() and "](subtask_success.png)" in report
+    assert "white diamonds: the paper's figure" in report
+
+
+def test_avg_interval_recombines_the_per_type_wilson_intervals() -> None:
+    by = {"Pick": Rate(0, 9).to_json(), "Put": Rate(9, 9).to_json(), "GoTo": Rate(30, 60).to_json()}
+    a = avg_rate(by)
+    assert a["rate"] == pytest.approx(1.5 / 3) and a["n"] == 78 and a["types"] == 3
+    lo, hi = a["ci95"]
+    # MOVER: Avg -/+ the root sum of squares of the per-type half-widths on each side, over K
+    down = sum((v["rate"] - v["ci95"][0]) ** 2 for v in by.values()) ** 0.5 / 3
+    up = sum((v["ci95"][1] - v["rate"]) ** 2 for v in by.values()) ** 0.5 / 3
+    assert lo == pytest.approx(a["rate"] - down, abs=1e-4) and hi == pytest.approx(a["rate"] + up, abs=1e-4)
+    assert 0 <= lo < a["rate"] < hi <= 1
+    # an average is surer than any one of its types
+    assert hi - lo < min(v["ci95"][1] - v["ci95"][0] for v in by.values())
+
+
+def test_old_evaluations_without_intervals_get_them() -> None:
+    r = {"rate": 0.3079, "n": 380}  # as written before intervals were recorded
+    assert with_ci(r)["ci95"] == Rate(117, 380).to_json()["ci95"]
+    assert pct(r) == "30.8 [26.4–35.6] (n=380)"
+    # a per-type mean, or a mean over seeds, is not one binomial: no Wilson interval invented for it
+    assert with_ci({"rate": 0.5, "n": 80, "types": 8}).get("ci95") is None
+    assert with_ci({"rate": 0.5, "n": 80, "spread": 0.1}).get("ci95") is None
+    assert pct(None) == "–" and pct({"rate": None, "n": 0}) == "–"
