@@ -1,10 +1,10 @@
 """(SL)^3+planner's navigation through the online protocols with everything else gold: pi_C gives the gold
 (navigation-abstracted) step texts, pi_E replays the expert's class-level actions of each interaction
-step, and `sl3.evaluate.online._planner_goto` executes the "Go to the X" steps, aimed at the next step's
+step, and `sl3.evaluate.planner_steps.planner_goto` executes the "Go to the X" steps, aimed at the next step's
 text. Prints end-to-end success (the planner asks for the controller's next step before navigating) and
 GoTo subtask success under ALFRED's test (teacher-forced, the next gold text), for the issue-12 planner
 and, in the same run, the planner before it (first pose seeing an X: `plan_to_target` disabled, so
-`_planner_goto` falls back to `sl3.sim.planner.plan_to_object`).
+`planner_goto` falls back to `sl3.sim.planner.plan_to_object`).
 
 usage: python benchmarks/planner_online.py [--split valid_seen] [--limit 60] [--json]
 """

@@ -167,7 +167,7 @@ def gold_episode(world: World, traj: Trajectory, planner: str = "target", max_fa
             if k == 0 or subgoals[k - 1].action != "GotoLocation":
                 step = step_target(subgoals, k)
             # resolved one at a time: each interaction sees the state the previous one left
-            acts = (_expert_act(world, a, step) for a in traj.low_actions if a.high_idx == k)
+            acts = (expert_act(world, a, step) for a in traj.low_actions if a.high_idx == k)
         for act in acts:
             ok, reason = _step(world, act)
             steps += 1
@@ -183,7 +183,7 @@ def gold_episode(world: World, traj: Trajectory, planner: str = "target", max_fa
     return GoldEpisode(traj.task_id, traj.task_type, goal_satisfied(world), at_start, fails, steps, first)
 
 
-def _expert_act(world: World, a: LowAction, step: NavTarget | None) -> Act:
+def expert_act(world: World, a: LowAction, step: NavTarget | None) -> Act:
     """An expert low action at class level, re-resolved (navigation actions as they are)."""
     if a.action in NAVIGATION_ACTIONS:
         return Act(a.action)

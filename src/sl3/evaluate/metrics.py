@@ -97,6 +97,34 @@ def plan_accuracy(
     }
 
 
+def subgoal_plan_accuracy(predicted: Sequence[Sequence[str]],
+                          subgoals: Sequence[Sequence[tuple[str, tuple[str, ...]]]]) -> dict[str, Any]:
+    """Plans against the gold subgoals (high_pddl type and args) at skill level (`step_matches`), not
+    against the human text of the gold steps (which parses to its own subgoal for 86% of ALFRED train's
+    non-navigation steps):
+    - interaction_step: the i-th interaction step of the plan asks for the i-th gold interaction subgoal;
+    - interaction_plan: all of them, and as many (the order of skills a plan must do);
+    - navigation_step: the i-th navigation step names the i-th gold navigation place (the first place is
+      where the object happens to be, which no goal text tells, so this is expected to be low)."""
+    from sl3.evaluate.skills import step_matches
+    from sl3.alfred.language import is_navigation_description
+
+    inter, nav, whole = Rate(), Rate(), Rate()
+    for plan, gold in zip(predicted, subgoals, strict=True):
+        p_int = [s for s in plan if not is_navigation_description(s)]
+        p_nav = [s for s in plan if is_navigation_description(s)]
+        g_int = [g for g in gold if g[0] != "GotoLocation"]
+        g_nav = [g for g in gold if g[0] == "GotoLocation"]
+        hits = [i < len(p_int) and step_matches(p_int[i], *g) for i, g in enumerate(g_int)]
+        for h in hits:
+            inter.add(h)
+        for i, g in enumerate(g_nav):
+            nav.add(i < len(p_nav) and step_matches(p_nav[i], *g))
+        whole.add(all(hits) and len(p_int) == len(g_int))
+    return {"interaction_step": inter.to_json(), "interaction_plan": whole.to_json(),
+            "navigation_step": nav.to_json()}
+
+
 def subtask_match(predicted: Sequence[ActionSpec], gold: Sequence[ActionSpec]) -> bool:
     """Offline subtask success: the decoded actions equal the gold ones exactly (classes, not instances)."""
     return list(predicted) == list(gold)

@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 
 from sl3.alfred.demos import Demonstration
 from sl3.evaluate.agent import Agent
-from sl3.evaluate.metrics import plan_accuracy, subtask_match, summarise_by_type
+from sl3.evaluate.metrics import plan_accuracy, subgoal_plan_accuracy, subtask_match, summarise_by_type
 from sl3.segment.metrics import segmentation_metrics
 
 
@@ -47,7 +47,10 @@ def plan_metrics(agent: Agent, demos: Sequence[Demonstration], batch: int = 32) 
     preds: list[list[str]] = []
     for i in tqdm(range(0, len(demos), batch), desc="plans", file=sys.stderr, unit="batch"):
         preds.extend(agent.controller.plans([d.goal for d in demos[i : i + batch]]))
-    return plan_accuracy(preds, [list(d.descriptions) for d in demos])
+    out = plan_accuracy(preds, [list(d.descriptions) for d in demos])
+    out["against_subgoals"] = subgoal_plan_accuracy(
+        preds, [[(s.action, tuple(s.args)) for s in d.trajectory.subgoals] for d in demos])
+    return out
 
 
 def dp_segmentation(executor: Any, demos: Sequence[Demonstration], store: Any, max_len: int) -> dict[str, Any]:

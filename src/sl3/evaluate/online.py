@@ -25,10 +25,10 @@ from sl3.alfred.demos import Demonstration
 from sl3.alfred.records import Trajectory
 from sl3.domain import Observations
 from sl3.evaluate.agent import Agent, expert_observations, run_executor
-from sl3.evaluate.metrics import Rate, summarise_by_type
+from sl3.evaluate.metrics import summarise_by_type
 
-MAX_FAILS = 10  # ALFRED's evaluation: an episode ends at its 10th refused action
-MAX_PLAN_LEN = 20  # plan steps of one end-to-end episode
+from sl3.evaluate.ladder import MAX_FAILS
+from sl3.evaluate.planner_steps import planner_goto
 
 
 def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_steps: int = 100,
@@ -67,7 +67,7 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
             desc = agent.step_description(d, k)
             if agent.is_planner_step(desc):
                 # the planner is aimed at the next gold step's object (teacher forcing, as for pi_C)
-                ok, _ = _planner_goto(env, desc, d.descriptions[k + 1] if k + 1 < len(d.descriptions) else None,
+                ok, _ = planner_goto(env, desc, d.descriptions[k + 1] if k + 1 < len(d.descriptions) else None,
                                       d.descriptions[:k])
                 results.append((sg.action, ok and satisfied(d, k)))
                 continue
@@ -87,69 +87,12 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
     return out
 
 
-def _planner_goto(env: Any, description: str, next_description: str | None = None,
-                  plan: Sequence[str] = ()) -> tuple[bool, int]:
-    """Execute a "Find the X" / "Go to the X" step with the planner of paper §4 (ground-truth map and
-    object positions, sl3.sim.nav_target): it goes to an expert-like pose from which the NEXT step's
-    first interaction is legal. The next step is read from `next_description` (its verb and the classes it
-    names); `plan` (the steps so far) gives the earlier puts ("slice the apple" after "put the apple in the
-    pot" means that apple). Without a parsable next step the planner goes to see an X at an expert-like
-    pose; where no such pose is legal, to the first pose that sees an X (sl3.sim.planner.plan_to_object).
-
-    Returns (reached, actions the simulator refused)."""
-    from sl3.sim.nav_target import make_target, plan_to_target
-    from sl3.sim.planner import plan_to_object
-    from sl3.evaluate.skills import mentioned_objects, parse_skill
-
-    skill = parse_skill(description)
-    if skill is None or skill.object_class is None:
-        return False, 0
-    location = skill.object_class
-    nxt = parse_skill(next_description) if next_description else None
-    path = None
-    if nxt is not None and nxt.object_class is not None and nxt.kind != "GotoLocation":
-        # a put happens where the navigation step goes: free text often names the receptacle first ("open
-        # the drawer and place the CD inside"), so the parsed classes' order cannot tell which is which
-        obj = nxt.object_class
-        if nxt.kind == "PutObject" and obj == location:
-            named = [c for c in mentioned_objects(next_description or "") if c != location]
-            obj = named[0] if named else obj
-        path = plan_to_target(env.world, make_target(nxt.kind, obj, location, _plan_puts(plan)))
-    if path is None:  # no next step, or none of its classes can be acted on: see the X, as an expert would
-        path = plan_to_target(env.world, make_target(None, location))
-    if path is None:
-        path = plan_to_object(env.world, location)
-    if path is None:
-        return False, 0
-    for a in path:
-        _, _, _, _, info = env.step(a)
-        if not info["success"]:
-            return False, 1
-    return True, 0
-
-
-def _plan_puts(plan: Sequence[str]) -> list[tuple[str, str]]:
-    """(object class, receptacle class) of the plan's "put the X in the Y" steps, in order."""
-    from sl3.evaluate.skills import mentioned_objects, parse_skill
-
-    out = []
-    for i, step in enumerate(plan):
-        sk = parse_skill(step)
-        if sk is None or sk.kind != "PutObject" or sk.object_class is None:
-            continue
-        # the receptacle: where the navigation step before it went, else the other class the step names
-        before = parse_skill(plan[i - 1]) if i else None
-        rec = before.object_class if before is not None and before.kind == "GotoLocation" else None
-        rec = rec or next((c for c in mentioned_objects(step) if c != sk.object_class), None)
-        if rec is not None and rec != sk.object_class:
-            out.append((sk.object_class, rec))
-    return out
-
-
 def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals: Sequence[str],
                max_steps: int = 1000, max_subtask_steps: int = 100, max_fails: int | None = MAX_FAILS
                ) -> dict[str, Any]:
-    """Task success rate from the goal text alone (paper Table 2b).
+    """Task success rate from the goal text alone (paper Table 2b): the ladder's learned rung (pi_C plans
+    step by step on its own steps; pi_E, or with `agent.use_planner` the planner for navigation steps,
+    executes each, sl3.evaluate.ladder), with each failed episode's first failing step and why.
 
     Episodes whose goal already holds in the initial state are not scored and are counted under
     `skipped_goal_at_start`: ALFRED's tasks are generated so that the expert has something to do, so
@@ -157,49 +100,8 @@ def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals
     knife on some side table), and any policy would "succeed" there (3 of valid_seen's 251 episodes,
     54 of train's 6,574).
     """
-    from sl3.sim.tasks import goal_satisfied
+    from sl3.evaluate.ladder import Rung, rung_results
 
-    rate = Rate()
-    by_type: dict[str, Rate] = {}
-    episodes = []
-    skipped = 0
-    for traj, goal in tqdm(list(zip(trajectories, goals)), desc="end-to-end", file=sys.stderr, unit="episode"):
-        obs, info = env.reset(options={"trajectory": traj})
-        if info["goal_satisfied"]:
-            skipped += 1
-            continue
-        steps = 0
-        fails = 0
-        plan: list[str] = []
-        done = False
-        pending: str | None = None  # the controller's next step, asked for before a planner step
-        for _ in range(MAX_PLAN_LEN):
-            desc = pending if pending is not None else agent.policy.next_description(goal, plan)
-            pending = None
-            if desc is None:
-                break
-            plan.append(desc)
-            if agent.is_planner_step(desc):
-                # the planner goes where the controller's next step can be done, so ask for that step first
-                # (greedy, so asking again after navigating would give the same one)
-                pending = agent.policy.next_description(goal, plan)
-                fails += _planner_goto(env, desc, pending, plan[:-1])[1]
-                obs = env._obs()
-                steps = env.steps
-            else:
-                budget = min(max_steps if agent.policy.flat else max_subtask_steps, max_steps - steps)
-                roll, obs = run_executor(agent.executor, env, obs, desc, budget,
-                                         on_step=lambda i: bool(i["goal_satisfied"]),
-                                         max_fails=None if max_fails is None else max_fails - fails)
-                steps = env.steps
-                fails += roll.failed
-            done = goal_satisfied(env.world)
-            if done or steps >= max_steps or (max_fails is not None and fails >= max_fails):
-                break
-        rate.add(done)
-        by_type.setdefault(traj.task_type, Rate()).add(done)
-        episodes.append({"task_id": traj.task_id, "success": done, "steps": steps, "failed_actions": fails,
-                         "plan": plan})
-    return {"success_rate": rate.to_json(), "skipped_goal_at_start": skipped, "max_steps": max_steps,
-            "max_fails": max_fails, "by_task_type": {k: v.to_json() for k, v in sorted(by_type.items())},
-            "episodes": episodes}
+    rung = Rung("pi_C", "planner" if agent.use_planner and not agent.policy.flat else "pi_E", "pi_E")
+    return rung_results(rung, agent, env, trajectories, goals, None, max_steps, max_subtask_steps, max_fails,
+                        progress="end-to-end")

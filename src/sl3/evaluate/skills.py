@@ -18,17 +18,29 @@ from sl3.alfred.language import OBJECT_CLASSES, class_from_arg, class_words
 # microwave and heat it" is a heat step as ALFRED's annotators write them)
 _VERBS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("SliceObject", ("slice", "cut", "chop")),
-    ("HeatObject", ("heat", "warm", "cook", "microwave")),
-    ("CoolObject", ("cool", "chill", "refrigerate", "freeze", "cold")),
+    ("HeatObject", ("heat", "warm", "cook")),
+    ("CoolObject", ("cool", "chill", "refrigerate", "freeze")),
     ("CleanObject", ("clean", "wash", "rinse", "scrub")),
     ("ToggleObject", ("turn on", "switch on", "toggle", "power on")),
     ("PickupObject", ("pick", "take", "grab", "get", "lift", "remove", "hold", "carry")),
     ("PutObject", ("put", "place", "set", "drop", "leave", "move", "insert", "stack")),
 )
-_ADJECTIVE_RE = re.compile(r"\b(the|a|an|your|that)\s+\w+ed\b")
+_ADJECTIVE_RE = re.compile(r"\b(the|a|an|your|that|this)\s+(\w+ed|clean|cold|warm|hot|wet)\b")
+# "a slice of apple", "the tomato slice", "slices of bread": the noun, not the verb
+_SLICE_NOUN_RE = re.compile(r"\b(?:(?:a|an|the|one|two|that|this|tomato|potato|apple|bread|lettuce)\s+)slices?\b|\bslices?\s+of\b")
+# "microwave the mug" (the verb) against "put the mug in the microwave" (the place)
+_MICROWAVE_VERB_RE = re.compile(r"(?:^|\b(?:and|then|to)\s+)microwave\b")
 _TOGGLE_RE = re.compile(r"\b(turn|switch)\s+(?:\w+\s+){0,3}on\b")
 NAV_RE = re.compile(r"^(go to|find) the (.+?)\.?$", re.IGNORECASE)
 SKILL_TYPES = ("GotoLocation",) + tuple(v for v, _ in _VERBS)
+# classes ALFRED's annotators name by one word ("lamp", "knife", "towel", "pan"): a step naming one of a
+# group means any of them, so skill-level comparison treats each group as one object
+OBJECT_GROUPS: tuple[frozenset[str], ...] = (
+    frozenset({"DeskLamp", "FloorLamp"}), frozenset({"Knife", "ButterKnife"}), frozenset({"Towel", "HandTowel"}),
+    frozenset({"Pot", "Pan"}), frozenset({"Sink", "SinkBasin"}), frozenset({"Bathtub", "BathtubBasin"}),
+    frozenset({"SoapBar", "SoapBottle"}), frozenset({"Spoon", "Ladle"}), frozenset({"Cup", "Mug"}),
+    frozenset({"SprayBottle", "GlassBottle", "WineBottle", "SoapBottle", "Vase"}),
+)
 
 
 @dataclass(frozen=True)
@@ -46,7 +58,12 @@ def _object_patterns() -> list[tuple[re.Pattern[str], str]]:
     extra = {"lamp": "DeskLamp", "table": "DiningTable", "counter": "CounterTop", "sink": "SinkBasin",
              "stove": "StoveBurner", "tv": "Television", "phone": "CellPhone", "trash": "GarbageCan",
              "bin": "GarbageCan", "keys": "KeyChain", "remote": "RemoteControl", "refrigerator": "Fridge",
-             "tub": "BathtubBasin", "couch": "Sofa", "nightstand": "SideTable"}
+             "tub": "BathtubBasin", "couch": "Sofa", "nightstand": "SideTable", "rag": "Cloth",
+             "washcloth": "Cloth", "sponge": "DishSponge", "soap": "SoapBottle", "clock": "AlarmClock",
+             "glass": "Cup", "figurine": "Statue", "bottle": "SprayBottle", "bar soap": "SoapBar",
+             "textbook": "Book", "smartphone": "CellPhone", "sculpture": "Statue", "cd": "CD", "disc": "CD",
+             "laptop computer": "Laptop", "computer": "Laptop", "pepper": "PepperShaker",
+             "salt": "SaltShaker", "bat": "BaseballBat", "racket": "TennisRacket"}
     for w, c in extra.items():
         names.setdefault(w, c)
     # longest names first so "butter knife" wins over "knife"
@@ -82,14 +99,17 @@ def parse_skill(text: str) -> Skill | None:
         return None
     # "the heated apple": a participle after an article describes the object, it is not the step's verb
     verbs = _ADJECTIVE_RE.sub(r"\1", low)
+    verbs = _SLICE_NOUN_RE.sub(" piece", verbs)
     verbs = _TOGGLE_RE.sub("turn on", verbs)
+    verbs = _MICROWAVE_VERB_RE.sub(" heat", verbs)
     hits: list[tuple[int, int, str]] = []
     for rank, (kind, stems) in enumerate(_VERBS):
         for stem in stems:
             m = re.search(rf"\b{re.escape(stem)}", verbs)
             if m:
-                # state changes outrank pick/put; among those, the earliest verb wins
-                hits.append((0 if rank < 5 else 1, m.start(), kind))
+                # state changes outrank pick/put, and turning on (the faucet, to clean) is outranked by the
+                # other state changes; within a tier the earliest verb wins
+                hits.append((0 if rank < 4 else 1 if rank == 4 else 2, m.start(), kind))
     # "put the apple in the fridge, wait, then take it out": appliance cycles ALFRED's annotators describe
     # without the state verb
     for kind, appliance in (("CoolObject", "fridge"), ("HeatObject", "microwave"), ("CleanObject", "sink")):
@@ -104,3 +124,29 @@ def parse_skill(text: str) -> Skill | None:
 def subgoal_skill(action: str, args: tuple[str, ...]) -> Skill:
     """The gold skill of a high_pddl entry."""
     return Skill(action, class_from_arg(args[0]) if args else None)
+
+
+def same_object(a: str | None, b: str | None) -> bool:
+    """Whether two classes are the same object at skill level (OBJECT_GROUPS: "lamp" is either lamp)."""
+    return a == b or any(a in g and b in g for g in OBJECT_GROUPS)
+
+
+def object_alternatives(cls: str) -> tuple[str, ...]:
+    """`cls` and the classes a step naming it may mean (its OBJECT_GROUPS group), `cls` first."""
+    group = next((g for g in OBJECT_GROUPS if cls in g), frozenset())
+    return (cls, *sorted(group - {cls}))
+
+
+def step_matches(text: str, action: str, args: tuple[str, ...]) -> bool:
+    """Whether a plan step asks for the gold high_pddl subgoal (action, args) at skill level: the same
+    subgoal type, and the subgoal's object among the objects the step names (up to OBJECT_GROUPS).
+    Free text names the receptacle first at times ("open the drawer and put the CD inside"), so the
+    object is looked for among all the classes named, not only the first."""
+    sk = parse_skill(text)
+    if sk is None or sk.kind != action:
+        return False
+    gold = class_from_arg(args[0]) if args else None
+    if gold is None:
+        return True
+    named = [sk.object_class] if action == "GotoLocation" else mentioned_objects(text)
+    return any(same_object(gold, c) for c in named)

@@ -1,0 +1,113 @@
+"""The evaluation ladder (sl3.evaluate.ladder): oracle rungs against the expert's own replay, the learned
+rung blind to the episode's gold plan and route, and the first-failure diagnosis on scripted failures."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sl3.evaluate.agent import Agent
+from sl3.evaluate.ladder import Rung, all_rungs, expert_segment_poses, ladder, rung_results
+from sl3.evaluate.runner import eval_demos
+from sl3.policies.sl3 import SL3Policy
+from tests.evaluate.test_online import UselessExecutor
+
+
+class FixedController:
+    """pi_C stand-in that writes the same plan for every goal."""
+
+    def __init__(self, plan: list[str]) -> None:
+        self.plan = plan
+
+    def next_descriptions(self, goals: list[str], prefixes: list[list[str]]) -> list[str]:
+        return [self.plan[len(p)] if len(p) < len(self.plan) else "" for p in prefixes]
+
+
+@pytest.fixture(scope="module")
+def setting(data_dir: Path) -> tuple[Any, list[Any]]:
+    from sl3.sim.env import AlfredEnv
+
+    return AlfredEnv(data_dir, max_steps=1000), eval_demos(data_dir, "valid_seen", 14, False)
+
+
+def _agent(plan: list[str]) -> Agent:
+    return Agent(SL3Policy(controller=FixedController(plan), executor=UselessExecutor()))
+
+
+def test_twelve_rungs_from_all_oracles_to_all_learned() -> None:
+    rungs = all_rungs()
+    assert len(set(rungs)) == 12
+    assert [r.learned_only for r in rungs].count(True) == 2  # pi_C / {planner, pi_E} / pi_E
+    with pytest.raises(ValueError):
+        Rung("pi_C", "teleport", "pi_E")
+
+
+def test_all_oracle_rung_solves_what_the_expert_replay_solves(setting: tuple[Any, list[Any]]) -> None:
+    env, demos = setting
+    res = rung_results(Rung("gold", "expert", "expert"), _agent([]), env, [d.trajectory for d in demos],
+                       [d.goal for d in demos], [d.descriptions for d in demos], progress="")
+    assert res["success_rate"]["n"] + res["skipped_goal_at_start"] == len(demos)
+    assert res["success_rate"]["rate"] >= 12 / 14  # the expert's own replay: 99.2% of valid_seen
+    for ep in res["episodes"]:
+        assert (ep["failure"] is None) == ep["success"]
+
+
+def test_gold_plan_planner_expert_interactions_rung(setting: tuple[Any, list[Any]]) -> None:
+    """The planner aimed by the gold plan's text (its next step) instead of the expert's navigation."""
+    env, demos = setting
+    res = rung_results(Rung("gold", "planner", "expert"), _agent([]), env, [d.trajectory for d in demos],
+                       [d.goal for d in demos], [d.descriptions for d in demos], progress="")
+    assert res["success_rate"]["rate"] >= 0.75
+
+
+def test_expert_segment_poses_end_where_the_expert_ends(setting: tuple[Any, list[Any]]) -> None:
+    env, demos = setting
+    t = demos[0].trajectory
+    poses = expert_segment_poses(env, t)
+    assert len(poses) == t.num_subgoals and poses[-1] == env.world.pose
+
+
+def test_learned_rung_reads_nothing_of_the_episode_gold(setting: tuple[Any, list[Any]]) -> None:
+    """Acting in a pi_C / planner / pi_E row is the same whatever the episode's gold plan and expert
+    actions are: only the diagnosis reads them."""
+    env, demos = setting
+    agent = _agent(["Go to the counter top.", "Pick up the apple.", "Go to the fridge.", "Put the apple in the fridge."])
+    t, other = demos[1].trajectory, demos[8].trajectory
+    blind = dataclasses.replace(t, high_pddl=other.high_pddl, low_actions=other.low_actions)
+    for rung in (Rung("pi_C", "planner", "pi_E"), Rung("pi_C", "pi_E", "pi_E")):
+        a = rung_results(rung, agent, env, [t], [demos[1].goal], progress="")["episodes"][0]
+        b = rung_results(rung, agent, env, [blind], [demos[1].goal], progress="")["episodes"][0]
+        for key in ("success", "steps", "failed_actions", "plan"):
+            assert a[key] == b[key], key
+
+
+def test_first_failure_names_the_component(setting: tuple[Any, list[Any]]) -> None:
+    env, demos = setting
+    d = demos[0]
+    # gold plan, expert navigation, an executor that only tries an impossible put: the interaction fails
+    res = rung_results(Rung("gold", "expert", "pi_E"), _agent([]), env, [d.trajectory], [d.goal],
+                       [d.descriptions], progress="")
+    f = res["episodes"][0]["failure"]
+    assert f["reason"] == "interaction: refused" and "PutObject" in f["detail"]
+    assert res["failure_reasons"] == {"interaction: refused": 1}
+    # a controller that asks for an object the task never touches
+    first = next(s for s in d.trajectory.subgoals if s.action != "GotoLocation")
+    wrong = "Pick up the baseball bat." if "baseballbat" not in first.args else "Pick up the apple."
+    res = rung_results(Rung("pi_C", "planner", "expert"), _agent([wrong]), env, [d.trajectory], [d.goal],
+                       progress="")
+    assert res["episodes"][0]["failure"]["reason"] == "controller: wrong skill/object"
+    # a controller that stops at once
+    res = rung_results(Rung("pi_C", "expert", "expert"), _agent([]), env, [d.trajectory], [d.goal], progress="")
+    assert res["episodes"][0]["failure"]["reason"] == "controller: ended the plan early"
+
+
+def test_ladder_runs_every_rung_on_the_same_episodes(setting: tuple[Any, list[Any]]) -> None:
+    env, demos = setting
+    rungs = [Rung("gold", "expert", "expert"), Rung("pi_C", "pi_E", "pi_E")]
+    out = ladder(_agent([]), env, demos[:3], rungs)
+    assert [(r["controller"], r["navigation"], r["interactions"]) for r in out["rows"]] == [
+        ("gold", "expert", "expert"), ("pi_C", "pi_E", "pi_E")]
+    assert len({r["success_rate"]["n"] + r["skipped_goal_at_start"] for r in out["rows"]}) == 1
