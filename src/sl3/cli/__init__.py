@@ -32,9 +32,9 @@ _COMMAND_MODULES: tuple[str, ...] = (
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse exits 2 already; keep one clear line
-        self.print_usage(sys.stderr)
-        raise UsageError(f"{self.prog}: {message}")
+    def error(self, message: str) -> None:
+        # one line on stderr (main prints it), exit 2; the usage is one --help away rather than printed
+        raise UsageError(f"{self.prog}: {message} (see `{self.prog} --help`)")
 
 
 def build_parser() -> argparse.ArgumentParser:

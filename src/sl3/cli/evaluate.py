@@ -7,16 +7,18 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sl3.cli.common import add_data_arg
+from sl3.cli.common import add_data_arg, nonempty_text, out_dir, out_file, positive_int, run_dir
 from sl3.errors import UsageError
 
 
 def register(sub: Any) -> None:
     ev = sub.add_parser("evaluate", help="every figure of a trained run on a split (offline, plans, online, end-to-end)")
-    ev.add_argument("--run", required=True, metavar="RUN", help="run directory written by `sl3 train`")
+    ev.add_argument("--run", required=True, metavar="RUN", type=run_dir, help="run directory written by `sl3 train`")
     add_data_arg(ev)
-    ev.add_argument("--split", default="valid_seen")
-    ev.add_argument("--limit", type=int, default=None, metavar="N", help="N trajectories evenly spaced over the split")
+    ev.add_argument("--split", default="valid_seen", choices=["train", "valid_seen", "valid_unseen"],
+                    help="split to evaluate on (valid_unseen is held out and refused)")
+    ev.add_argument("--limit", type=positive_int, default=None, metavar="N",
+                    help="N >= 1 trajectories evenly spaced over the split")
     ev.add_argument("--all-annotations", action="store_true", help="every (trajectory, annotation) pair, not one per trajectory")
     ev.add_argument("--sections", default=",".join(_sections()), help="comma-separated subset of the evaluations")
     ev.add_argument("--ood", action="store_true", help="only the built-in out-of-distribution goals (paper Appendix A)")
@@ -30,26 +32,26 @@ def register(sub: Any) -> None:
                     help="what pi_E executes in the offline and online subtask protocols: pi_C's step teacher-forced "
                          "on the gold plan prefix (default, the paper's) or the human step (gold), to separate "
                          "controller from executor errors")
-    ev.add_argument("--out", metavar="PATH", help="also write the JSON result here")
+    ev.add_argument("--out", metavar="PATH", type=out_file, help="also write the JSON result here (a file)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_evaluate)
 
     pl = sub.add_parser("plan", help="the controller's plan for any goal text")
-    pl.add_argument("goal", metavar="GOAL")
-    pl.add_argument("--run", required=True, metavar="RUN")
-    pl.add_argument("--beam", type=int, default=1)
+    pl.add_argument("goal", metavar="GOAL", type=nonempty_text, help="the goal text (not empty)")
+    pl.add_argument("--run", required=True, metavar="RUN", type=run_dir)
+    pl.add_argument("--beam", type=positive_int, default=1, help="beam size (>= 1)")
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=_plan)
 
     rp = sub.add_parser("reproduce", help="train the variants and write report.md with the paper's figures beside ours")
     rp.add_argument("--preset", default="quick", choices=["quick", "default", "paper", "micro"])
-    rp.add_argument("--out", default=None, metavar="DIR", help="default: runs/reproduce-PRESET")
+    rp.add_argument("--out", default=None, metavar="DIR", type=out_dir, help="default: runs/reproduce-PRESET")
     add_data_arg(rp)
     rp.add_argument("--split", default="valid_seen", help="split the tables are computed on")
-    rp.add_argument("--limit", type=int, default=None,
+    rp.add_argument("--limit", type=positive_int, default=None,
                     help="evaluate on N trajectories evenly spaced over the split (quick: 60, micro: 8)")
-    rp.add_argument("--seeds", type=int, default=1)
-    rp.add_argument("--epochs", type=int, default=None, help="max epochs of every model (default: the preset's)")
+    rp.add_argument("--seeds", type=positive_int, default=1, help="seeds per variant (>= 1)")
+    rp.add_argument("--epochs", type=positive_int, default=None, help="max epochs of every model (default: the preset's)")
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=_reproduce)
 
@@ -79,6 +81,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         from sl3.evaluate.ood import ood_report, render_ood
         from sl3.evaluate.runner import load_agent
 
+        _check_run(args.run)
         agent, cfg = load_agent(Path(args.run))
         if agent.controller is None:
             raise UsageError(f"--ood needs a controller; the {cfg.algorithm.policy} run has none")
@@ -93,6 +96,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     bad = set(sections) - set(SECTIONS)
     if bad:
         raise UsageError(f"--sections: unknown {sorted(bad)}; choose from {', '.join(SECTIONS)}")
+    _check_run(args.run)
     res = evaluate_run(Path(args.run), args.split, args.data, args.limit, sections, args.all_annotations,
                        max_fails=args.max_fails, goto_rule=args.goto_rule, descriptions=args.descriptions)
     _write(args.out, res)
@@ -101,9 +105,17 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _write(path: str | None, res: dict[str, Any]) -> None:
-    if path:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(res, indent=1))
+    from sl3.io import atomic_write_text
+
+    if path:  # atomically: an earlier result at PATH stays whole if this write fails
+        atomic_write_text(path, json.dumps(res, indent=1))
+
+
+def _check_run(run: str) -> None:
+    """The run directory's files are whole before any of them is used (sl3.train.run_files)."""
+    from sl3.train.run_files import check_run
+
+    check_run(Path(run), logs=False)
 
 
 def _plan(args: argparse.Namespace) -> int:
@@ -111,6 +123,7 @@ def _plan(args: argparse.Namespace) -> int:
     from sl3.evaluate.ood import well_formed
     from sl3.evaluate.runner import load_agent
 
+    _check_run(args.run)
     agent, cfg = load_agent(Path(args.run))
     if agent.controller is None:
         raise UsageError(f"the {cfg.algorithm.policy} run has no controller (its plan is the goal itself)")

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from sl3.cli.common import existing_dir
 from sl3.errors import DataError
 
 
@@ -17,14 +18,22 @@ def register(sub: Any) -> None:
     p = sub.add_parser("models", help="describe model backbones and saved models")
     verbs = p.add_subparsers(dest="models_verb", metavar="SUBVERB", required=True)
     info = verbs.add_parser("info", help="parameter counts of the controller, executor and proposal model")
-    info.add_argument("--backbone", default="tiny", help="tiny, minilm or hf:PATH (default tiny)")
+    info.add_argument("--backbone", default="tiny", type=_backbone, help="tiny, minilm or hf:PATH (default tiny)")
     info.add_argument("--no-pretrained", action="store_true", help="random initialisation (no-pretrain)")
     info.add_argument("--json", action="store_true", help="print one JSON object")
     info.set_defaults(func=_info)
     show = verbs.add_parser("show", help="class, config and parameter count of a saved model directory")
-    show.add_argument("dir", metavar="DIR")
+    show.add_argument("dir", metavar="DIR", type=existing_dir, help="a saved model directory")
     show.add_argument("--json", action="store_true", help="print one JSON object")
     show.set_defaults(func=_show)
+
+
+def _backbone(text: str) -> str:
+    import argparse
+
+    if text in ("tiny", "minilm") or (text.startswith("hf:") and len(text) > 3):
+        return text
+    raise argparse.ArgumentTypeError(f"expected tiny, minilm or hf:PATH, got {text!r}")
 
 
 def _render(result: dict[str, Any]) -> str:
@@ -62,11 +71,10 @@ def _show(args) -> int:
     from sl3.domains.alfred_language import AlfredLanguage
     from sl3.models import Controller, Executor, Proposal, count_parameters
 
+    from sl3.models.io import check_model_dir
+
     d = Path(args.dir)
-    try:
-        meta = json.loads((d / "config.json").read_text())
-    except (FileNotFoundError, json.JSONDecodeError) as e:
-        raise DataError(f"{d / 'config.json'}: not a saved model ({e})") from None
+    meta = check_model_dir(d)  # config.json and the weights are whole before the model is built
     classes = {c.__name__: c for c in (Controller, Executor, Proposal)}
     if meta.get("model") not in classes:
         raise DataError(f"{d / 'config.json'}: unknown model class {meta.get('model')!r}")

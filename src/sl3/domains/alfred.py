@@ -22,6 +22,7 @@ from sl3.alfred.demos import Demonstration, build_demonstrations
 from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.records import Trajectory
 from sl3.domain import ObservationSpec, Observations
+from sl3.domains.cache_check import open_valid_cache
 from sl3.domains.alfred_language import AlfredLanguage
 from sl3.sim import observation as ob
 
@@ -66,8 +67,11 @@ def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: 
     wanted = {t.task_id for t in trajs}
     cache_path = Path(cache_path)
     if cache_path.exists():
-        cache = ObservationCache(cache_path)
-        if all(t in cache for t in wanted):
+        cache, problem = open_valid_cache(cache_path)
+        if cache is None:  # damaged: rebuilt below, never trusted
+            log.warning("observation cache %s is damaged (%s); replaying the experts to rebuild it",
+                        cache_path, problem)
+        elif all(t in cache for t in wanted):
             return ObservationStore(cache)
     log.info("replaying %d expert trajectories in the simulator for their observations (cached in %s) ...",
              len(trajs), cache_path)

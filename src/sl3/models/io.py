@@ -1,27 +1,95 @@
 """save_pretrained / from_pretrained shared by the controller, executor and proposal model.
 
-A model directory holds ``config.json`` ({"model": class name, "format": 1, "config": resolved config}),
-``model.safetensors`` (the state dict; shared tensors stored once), the tokenizer (``vocab.json`` or
-``hf_tokenizer/``), ``backbone/`` (Hugging Face configs to rebuild the architecture offline) and any
-model-specific files (the executor's ``actions.json``).
+A model directory holds ``config.json`` ({"model": class name, "format": 1, "config": resolved config,
+"weights_sha256": digest of the weights}), ``model.safetensors`` (the state dict; shared tensors stored
+once), the tokenizer (``vocab.json`` or ``hf_tokenizer/``), ``backbone/`` (Hugging Face configs to rebuild
+the architecture offline) and any model-specific files (the executor's ``actions.json``).
+
+Loading validates before it trusts: a missing, truncated, bit-flipped or swapped file is a DataError naming
+the file, what is wrong and what to do (`check_model_dir`), never a traceback from safetensors or json.
+Directories saved before the digest existed load without that check.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any, Self
 
+from safetensors import safe_open
 from safetensors.torch import load_model, save_model
 from torch import nn
 
-from sl3.errors import DataError
+from sl3.errors import DataError, UsageError
 from sl3.models.config import config_from_dict, config_to_dict
 from sl3.models.tokenizer import load_tokenizer
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 FORMAT = 1
+FIX = "retrain the run or restore the model directory from a copy"
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_model_meta(directory: str | Path) -> dict[str, Any]:
+    """The model directory's config.json, checked: a JSON object with "model", "format" and "config"."""
+    d = Path(directory)
+    path = d / CONFIG_FILE
+    if not d.is_dir():
+        raise DataError(f"{d}: no such model directory; {FIX}")
+    if not path.is_file():
+        raise DataError(f"{path}: missing, so {d} is not a saved model; {FIX}")
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: not text (damaged bytes); {FIX}") from None
+    except json.JSONDecodeError as exc:
+        raise DataError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}; truncated or edited?); "
+                        f"{FIX}") from None
+    if not isinstance(meta, dict):
+        raise DataError(f"{path}: expected a JSON object, got {type(meta).__name__}; {FIX}")
+    missing = [k for k in ("model", "format", "config") if k not in meta]
+    if missing:
+        raise DataError(f"{path}: missing key(s) {missing}; {FIX}")
+    if not isinstance(meta["model"], str) or not isinstance(meta["config"], dict):
+        raise DataError(f"{path}: \"model\" must be a class name and \"config\" an object; {FIX}")
+    if meta["format"] != FORMAT:
+        raise DataError(f"{path}: model format {meta['format']!r}, this sl3 reads format {FORMAT}; {FIX}")
+    return meta
+
+
+def check_weights(directory: str | Path, meta: dict[str, Any]) -> None:
+    """The weights file exists, is a readable safetensors file and matches the digest config.json recorded."""
+    path = Path(directory) / WEIGHTS_FILE
+    if not path.is_file():
+        raise DataError(f"{path}: the model's weights are missing; {FIX}")
+    want = meta.get("weights_sha256")
+    if want is not None and file_sha256(path) != want:
+        raise DataError(f"{path}: the weights differ from those saved (truncated, damaged or replaced: their "
+                        f"SHA-256 does not match {CONFIG_FILE}); {FIX}")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            f.keys()
+    except Exception as exc:  # noqa: BLE001 - safetensors raises its own error types; one clear line
+        raise DataError(f"{path}: not a readable safetensors file (truncated or damaged: {exc}); {FIX}") from None
+
+
+def check_model_dir(directory: str | Path, expect: str | None = None) -> dict[str, Any]:
+    """Validate a saved model directory without building the model; returns its config.json."""
+    meta = read_model_meta(directory)
+    if expect is not None and meta["model"] != expect:
+        raise DataError(f"{Path(directory) / CONFIG_FILE}: holds a {meta['model']}, not a {expect} "
+                        f"(swapped model directories?); {FIX}")
+    check_weights(directory, meta)
+    return meta
 
 
 class Saveable(nn.Module):
@@ -35,12 +103,14 @@ class Saveable(nn.Module):
     def save_pretrained(self, directory: str | Path) -> Path:
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        meta = {"model": type(self).__name__, "format": FORMAT, "config": config_to_dict(self.config)}
-        (d / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
         self.tokenizer.save(d)
         self.backbone.save_structure(d)
         self._save_extra(d)
         save_model(self, str(d / WEIGHTS_FILE))
+        # config.json last, with the digest of the weights, so that a damaged weights file is recognised
+        meta = {"model": type(self).__name__, "format": FORMAT, "config": config_to_dict(self.config),
+                "weights_sha256": file_sha256(d / WEIGHTS_FILE)}
+        (d / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
         return d
 
     def _save_extra(self, directory: Path) -> None:
@@ -55,17 +125,23 @@ class Saveable(nn.Module):
     @classmethod
     def _load_pretrained(cls, directory: str | Path, map_location: str | None, **build: Any) -> Self:
         """Rebuild the architecture from the files of ``directory`` (``build`` goes to ``_from_saved``),
-        then load its weights."""
+        then load its weights. Every file is validated first (`check_model_dir`); a file that still does not
+        fit (a vocabulary of the wrong size, weights of another architecture) is a DataError too."""
         d = Path(directory)
+        meta = check_model_dir(d, expect=cls.__name__)
         try:
-            meta = json.loads((d / CONFIG_FILE).read_text())
-        except FileNotFoundError:
-            raise DataError(f"{d / CONFIG_FILE}: no saved model here") from None
-        if meta.get("model") != cls.__name__:
-            raise DataError(f"{d / CONFIG_FILE}: holds a {meta.get('model')}, not a {cls.__name__}")
-        config = config_from_dict(cls.config_class, meta["config"])
-        model = cls._from_saved(config, load_tokenizer(d), d, **build)
-        load_model(model, str(d / WEIGHTS_FILE), strict=True, device=map_location or "cpu")
+            config = config_from_dict(cls.config_class, meta["config"])
+            model = cls._from_saved(config, load_tokenizer(d), d, **build)
+            load_model(model, str(d / WEIGHTS_FILE), strict=True, device=map_location or "cpu")
+        except DataError as exc:
+            raise DataError(f"{d}: {exc}; {FIX}") from None
+        except (UsageError, ValueError, TypeError, KeyError, IndexError, AttributeError, OSError,
+                RuntimeError) as exc:
+            # the files parsed but do not fit together (e.g. weights of another architecture, a vocabulary of
+            # another size, a config field of the wrong type): the directory, not the code, is wrong
+            what = str(exc).strip().splitlines()[0][:300] if str(exc).strip() else type(exc).__name__
+            raise DataError(f"{d}: the saved {cls.__name__} cannot be rebuilt from its files ({what}); "
+                            f"{FIX}") from None
         model.eval()
         return model
 

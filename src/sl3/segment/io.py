@@ -12,6 +12,7 @@ from __future__ import annotations
 import gzip
 import itertools
 import json
+import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,35 +100,48 @@ def _open(path: Path, mode: str, gz: bool | None = None) -> IO[str]:
     return open(path, mode, encoding="utf-8")
 
 
+def _lines(path: Path) -> Iterator[tuple[int, str]]:
+    """(line number, text) of a segmentations file; bytes that are not UTF-8 text, or a damaged or truncated
+    gzip stream, are a DataError naming the file (and the line where known)."""
+    lineno = 0
+    try:
+        with _open(path, "r") as f:
+            for lineno, line in enumerate(f, start=1):  # noqa: B007 - lineno names the line of an error
+                yield lineno, line
+    except UnicodeDecodeError:
+        raise DataError(f"{path}:{lineno + 1}: not UTF-8 text (damaged bytes)") from None
+    except (EOFError, OSError, zlib.error) as exc:
+        raise DataError(f"{path}: cannot be read ({exc}; truncated or damaged?)") from None
+
+
 def iter_segmentations(path: str | Path) -> Iterator[Segmentation]:
     """Read records one by one; DataError names the file, the line number and the rule broken."""
     path = Path(path)
     if not path.exists():
         raise DataError(f"{path}: no such segmentations file")
     seen: dict[str, int] = {}
-    with _open(path, "r") as f:
-        for lineno, line in enumerate(f, start=1):
-            if not line.strip():
-                continue
-            try:
-                obj = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise DataError(f"{path}:{lineno}: not valid JSON ({exc.msg})") from None
-            problem = _problem(obj)
-            if problem:
-                raise DataError(f"{path}:{lineno}: {problem}")
-            if obj["demo_id"] in seen:
-                raise DataError(
-                    f"{path}:{lineno}: duplicate demo_id {obj['demo_id']!r} (first on line {seen[obj['demo_id']]})"
-                )
-            seen[obj["demo_id"]] = lineno
-            yield Segmentation(
-                demo_id=obj["demo_id"],
-                n_actions=obj["n_actions"],
-                boundaries=tuple(obj["boundaries"]),
-                labels=tuple(obj["labels"]) if obj["labels"] is not None else None,
-                method=obj["method"],
+    for lineno, line in _lines(path):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise DataError(f"{path}:{lineno}: not valid JSON ({exc.msg})") from None
+        problem = _problem(obj)
+        if problem:
+            raise DataError(f"{path}:{lineno}: {problem}")
+        if obj["demo_id"] in seen:
+            raise DataError(
+                f"{path}:{lineno}: duplicate demo_id {obj['demo_id']!r} (first on line {seen[obj['demo_id']]})"
             )
+        seen[obj["demo_id"]] = lineno
+        yield Segmentation(
+            demo_id=obj["demo_id"],
+            n_actions=obj["n_actions"],
+            boundaries=tuple(obj["boundaries"]),
+            labels=tuple(obj["labels"]) if obj["labels"] is not None else None,
+            method=obj["method"],
+        )
 
 
 def read_segmentations(path: str | Path) -> list[Segmentation]:

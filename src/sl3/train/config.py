@@ -107,7 +107,9 @@ class TrainConfig:
 
     def validate(self) -> None:
         from sl3.policies import policy_names
+        from sl3.train.config_checks import check_fields
 
+        check_fields(self)  # types and ranges of every numeric field, the device (sl3.train.config_checks)
         a, d, m = self.algorithm, self.data, self.model
         if a.policy not in policy_names():
             raise UsageError(f"--variant {a.policy!r}: expected one of {', '.join(policy_names())}")
@@ -142,14 +144,19 @@ class TrainConfig:
 
     @classmethod
     def load(cls, path: Path) -> "TrainConfig":
+        fix = "restore it from a copy, or train a new run with `sl3 train --out NEW_RUN`"
         try:
-            data = json.loads(Path(path).read_text())
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+        except UnicodeDecodeError:
+            raise UsageError(f"{path}: the run's config is not text (damaged bytes); {fix}") from None
         except (OSError, json.JSONDecodeError) as exc:
-            raise UsageError(f"{path}: cannot read the run's config ({exc})") from None
+            raise UsageError(f"{path}: cannot read the run's config ({exc}); {fix}") from None
+        if not isinstance(data, dict):
+            raise UsageError(f"{path}: the run's config must be a JSON object, got {type(data).__name__}; {fix}")
         try:
             return cls.from_json(data)
         except UsageError as exc:
-            raise UsageError(f"{path}: {exc}") from None
+            raise UsageError(f"{path}: {exc}; {fix}") from None
 
 
 def resolve(cfg: TrainConfig) -> TrainConfig:
@@ -210,7 +217,11 @@ def parse_config(preset: str, args: list[str]) -> TrainConfig:
             cfg = draccus.parse(TrainConfig, config_path=path, args=args, exit_on_error=False)
         except draccus.utils.DraccusException as exc:
             raise UsageError(f"sl3 train: {exc}") from None
-    return resolve(cfg)
+    from sl3.train.config_checks import require_device
+
+    cfg = resolve(cfg)
+    require_device(cfg)  # a new run from flags trains here: its device must exist
+    return cfg
 
 
 def preset_config(name: str, overrides: dict[str, Any] | None = None,

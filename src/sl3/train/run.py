@@ -19,6 +19,8 @@ from sl3.errors import UsageError
 from sl3.policies import Policy, policy_class
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.config import TrainConfig
+from sl3.train.config_checks import require_device
+from sl3.train.run_files import check_run, is_finished, load_config
 from sl3.train.distributed import World, barrier, init_world
 from sl3.train.setup import build_policy, prepare_data
 from sl3.train.sl3 import SL3Trainer
@@ -44,6 +46,7 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
           stop_after: str | None = None, obs_cache: Path | None = None, world: World | None = None) -> Path:
     """Train (or continue) the run in `run_dir` on `domain` (default: the config's). Returns run_dir."""
     cfg.validate()
+    require_device(cfg)  # e.g. a run made on a GPU machine, resumed on one without
     world = world or init_world(cfg.device)
     run_dir = Path(run_dir)
     # Two processes on two cores each wanting two threads thrash (measured 8x slower): one thread a rank.
@@ -54,9 +57,13 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
     if resume:
         if not cpath.exists():
             raise UsageError(f"--resume {run_dir}: no config.json there (not a run directory)")
-        saved = TrainConfig.load(cpath)
+        # every file the run holds is validated before anything is read for real or written
+        saved, saved_state = check_run(run_dir)
         if saved.to_json() != cfg.to_json():
             raise UsageError(f"--resume {run_dir}: the given config differs from the run's config.json")
+        if is_finished(run_dir, saved, saved_state):
+            log.info("%s: the run is complete; nothing to resume", run_dir)
+            return run_dir
     elif cpath.exists() and RunState.load(run_dir).done:
         raise UsageError(f"{run_dir} already holds a run; use `sl3 train --resume {run_dir}` or another --out")
     domain = domain or run_domain(cfg)
@@ -86,5 +93,5 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
 
 
 def resume(run_dir: Path, stop_after: str | None = None, obs_cache: Path | None = None) -> Path:
-    cfg = TrainConfig.load(Path(run_dir) / "config.json")
+    cfg = load_config(Path(run_dir))
     return train(cfg, run_dir, resume=True, stop_after=stop_after, obs_cache=obs_cache)
