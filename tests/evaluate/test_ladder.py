@@ -111,3 +111,17 @@ def test_ladder_runs_every_rung_on_the_same_episodes(setting: tuple[Any, list[An
     assert [(r["controller"], r["navigation"], r["interactions"]) for r in out["rows"]] == [
         ("gold", "expert", "expert"), ("pi_C", "pi_E", "pi_E")]
     assert len({r["success_rate"]["n"] + r["skipped_goal_at_start"] for r in out["rows"]}) == 1
+
+
+def test_ladder_table_and_figure(setting: tuple[Any, list[Any]]) -> None:
+    from sl3.evaluate.ladder_report import ladder_figure, ladder_table
+
+    env, demos = setting
+    rungs = [Rung("gold", "expert", "expert"), Rung("gold", "expert", "pi_E"), Rung("pi_C", "pi_E", "pi_E")]
+    out = ladder(_agent([]), env, demos[:3], rungs)
+    table = ladder_table(out)
+    assert table.count("\n") == 1 + len(rungs) and "interaction: refused" in table
+    fig = ladder_figure(out)
+    assert fig is not None and len(fig.axes) == 2
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()][0].startswith("gold plan · expert nav")
+    assert ladder_figure({"note": "flat"}) is None and ladder_table({"note": "flat"}) == "flat"
