@@ -196,21 +196,27 @@ def _save(fig: Figure | None, path: Path) -> Path | None:
     return path
 
 
+BARS_CAPTION = ("Bars: ours, whiskers their 95% intervals (Wilson; MOVER-Wilson for Avg); white diamonds: the "
+                "paper's figure for the same model (Table 2a; AI2-THOR with images, so a reference, not "
+                "like-for-like). n under each type: subtask episodes.")
+CURVE_CAPTION = ("Offline subtask accuracy against the fraction of annotated training demonstrations: Avg "
+                 "(per-type mean, 95% MOVER-Wilson band) and pooled (95% Wilson band).")
+SEGMENTS_CAPTION = ("Unannotated train demonstrations after {when}: the top row of each panel is (SL)^3's "
+                    "segmentation and its generated labels, the row under it the gold segments with the human step "
+                    "descriptions (never seen in training); segments of the same number share a colour. Beneath: "
+                    "each action (grey: navigation), dotted lines at the gold cuts.")
+
+
 def make_plots(out: Path, results: dict[str, dict[str, Any]], supervision: dict[float, dict[str, Any]],
                run_dirs: dict[str, Path], data: str | None = None) -> list[ReportFigure]:
     """Write the report's PNGs into `out`; the figures written, in the report's order."""
     figs: list[ReportFigure] = []
     p = _save(subtask_bars_figure(results), out / "subtask_success.png")
     if p:
-        figs.append(ReportFigure("Online subtask success by type", p,
-                            "Bars: ours, whiskers their 95% intervals (Wilson; MOVER-Wilson for Avg); white "
-                            "diamonds: the paper's figure for the same model (Table 2a; AI2-THOR with images, so a reference, not like-for-like). n under each "
-                            "type: subtask episodes."))
+        figs.append(ReportFigure("Online subtask success by type", p, BARS_CAPTION))
     p = _save(supervision_curve_figure(supervision), out / "supervision_curve.png")
     if p:
-        figs.append(ReportFigure("Supervision curve", p, "Offline subtask accuracy against the fraction of annotated "
-                            "training demonstrations: Avg (per-type mean, 95% MOVER-Wilson band) and pooled (95% "
-                            "Wilson band)."))
+        figs.append(ReportFigure("Supervision curve", p, CURVE_CAPTION))
     sl3_runs = [d for n, d in run_dirs.items() if n.startswith("(SL)^3")]
     if sl3_runs:
         panels, when = segmentation_panels(sl3_runs[0], data)
@@ -218,9 +224,5 @@ def make_plots(out: Path, results: dict[str, dict[str, Any]], supervision: dict[
             path = out / "segmentation_example.png"
             plt.close(draw_segmentations(panels, path).fig)
             figs.append(ReportFigure("Inferred segmentations and labels (paper Figure 5)", path,
-                                f"Unannotated train demonstrations after {when}: the top row of each panel is "
-                                "(SL)^3's segmentation and its generated labels, the row under it the gold "
-                                "segments with the human step descriptions (never seen in training); segments "
-                                "of the same number share a colour. Beneath: each action (grey: navigation), "
-                                "dotted lines at the gold cuts."))
+                                     SEGMENTS_CAPTION.format(when=when)))
     return figs

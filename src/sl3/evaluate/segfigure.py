@@ -30,6 +30,7 @@ LABEL_PT, ACTION_PT, TITLE_PT = 7.5, 6.5, 8.5
 WRAP_CHARS, MIN_CHARS, MAX_LINES = 24, 11, 4  # label line length: as wide as room allows, within these
 BOX_PAD = 0.18  # the label box's padding, in font sizes (matplotlib's boxstyle pad)
 COLOURS = plt.cm.tab10.colors
+NAV_WORDS = {"ahead", "left", "right", "up", "down"}  # drawn grey: navigation, the bulk of every demo
 
 
 @dataclass(frozen=True)
@@ -214,11 +215,10 @@ def draw_segmentations(panels: Sequence[Panel], path: Path | None = None) -> Dra
             for j, (a, b) in enumerate(row.segments):
                 patches.append(ax.add_patch(plt.Rectangle((x0 + STEP_IN * a, yb), STEP_IN * (b - a), BAR_IN,
                                                           fc=COLOURS[j % 10], ec="white", lw=1.2, alpha=0.85)))
-                if b - a >= 1:  # the segment number, when it fits (one step holds one digit)
-                    num = str(j + 1)
-                    if len(num) == 1 or b - a >= 2:
-                        ax.text(x0 + STEP_IN * (a + b) / 2, yb + BAR_IN / 2, num, ha="center", va="center",
-                                fontsize=ACTION_PT, color="white", weight="bold")
+                num = str(j + 1)
+                if len(num) == 1 or b - a >= 2:  # the segment's number, where it fits (a step holds a digit)
+                    ax.text(x0 + STEP_IN * (a + b) / 2, yb + BAR_IN / 2, num, ha="center", va="center",
+                            fontsize=ACTION_PT, color="white", weight="bold")
             drawn.bars[(i, name)] = patches
         _draw_labels(ax, drawn, pred, pred_top, pred_h, up=True, edge=bar_pred + BAR_IN)
         _draw_labels(ax, drawn, gold, gold_lanes_top, gold_h, up=False, edge=bar_gold)
@@ -253,8 +253,4 @@ def _draw_labels(ax, drawn: Drawn, placed: list[_Placed], lanes_top: float, lane
         colour = COLOURS[j % 10]
         ax.plot([lab.anchor, lab.x], [edge, y_near], color=colour, lw=0.8, zorder=1)
         drawn.labels.append(ax.text(lab.x, y_text, lab.text, ha="center", va=va, fontsize=LABEL_PT, zorder=3,
-                                    linespacing=1.1, bbox=dict(boxstyle=f"round,pad={BOX_PAD}", fc="white",
-                                                               ec=colour, lw=1.0)))
-
-
-NAV_WORDS = {"ahead", "left", "right", "up", "down"}
+                                    bbox=dict(boxstyle=f"round,pad={BOX_PAD}", fc="white", ec=colour, lw=1.0)))

@@ -94,9 +94,9 @@ def render_evaluation(r: dict[str, Any]) -> str:
            f"{r['demonstrations']} demonstrations)", ""]
     for key, title in (("offline", "Offline subtask accuracy (%)"), ("online", "Online subtask success (%)")):
         if key in r and "mean" in r[key]:
-            out += [f"## {title}", md_table(SUBTASK_HEADER, [subtask_row(r["variant"], r[key])]),
+            out += [f"## {title}", md_table(SUBTASK_HEADER, [subtask_row(r["variant"], r[key])]), "",
                     f"Avg (mean of the per-type rates) {pct(avg_rate(r[key]['by_type']))}; pooled "
-                    f"{pct(r[key]['mean'])}; 95% intervals", f"subtasks per type: {counts_row(r[key])}", ""]
+                    f"{pct(r[key]['mean'])}; 95% intervals.", f"Subtasks per type: {counts_row(r[key])}.", ""]
     if "plan" in r:
         p = r["plan"]
         if "step" in p:
