@@ -42,4 +42,15 @@ def test_evaluate_unknown_split(tiny_run: tuple[Path, Path], capsys: pytest.Capt
     capsys.readouterr()
     assert main(["evaluate", "--run", str(run), "--split", "test_unseen", "--data", str(data)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "test_unseen" in err[0] and "train, valid_unseen" in err[0]
+    assert len(err) == 1 and "test_unseen" in err[0] and "valid_unseen" in err[0]  # the splits there are named
+
+
+def test_eval_demos_names_the_data_dir_and_its_splits(tiny_run: tuple[Path, Path]) -> None:
+    from sl3.errors import UsageError
+    from sl3.evaluate.runner import eval_demos
+
+    data, _ = tiny_run
+    with pytest.raises(UsageError, match=r"test_unseen.*splits there: train, valid_unseen") as e:
+        eval_demos(data, "test_unseen", None, False)
+    assert str(data) in str(e.value)
+    assert len(eval_demos(data, "valid_unseen", 3, False)) == 3

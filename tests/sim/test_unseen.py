@@ -71,6 +71,9 @@ def test_unseen_scene_holds_nothing_only_the_own_expert_revealed(unseen_dir: Pat
         others = [o for o in recs if o["task_id"] != d["task_id"]]
         start, route = _cells(d)
         allowed = lay | start | set().union(*(set().union(*_cells(o)) for o in others))
+        if not start <= allowed - start:  # a start off the known graph opens its 4 neighbours (initial state)
+            (sx, sz), = start
+            allowed |= {(sx + 1, sz), (sx - 1, sz), (sx, sz + 1), (sx, sz - 1)}
         own_only = route - allowed
         own_ids, own_pos = _positions(d, pick)
         other_ids, other_pos = set(layout.openable), []
@@ -135,3 +138,25 @@ def test_read_only_verbs_accept_valid_unseen(unseen_dir: Path, tmp_path: Path) -
     assert main(["segment", "--method", "gold", "--split", "valid_unseen", "--data", str(unseen_dir),
                  "--out", str(out)]) == 0
     assert len(out.read_text().splitlines()) >= 31
+
+
+def test_unseen_rules_open_the_start_hole_and_see_receptacles_by_their_contents(unseen_dir: Path) -> None:
+    from sl3.sim.world import World
+
+    lib = SceneLibrary(unseen_dir)
+    opened = 0
+    for t in load_split(unseen_dir, "valid_unseen").trajectories:
+        scene = lib.for_trajectory(t)
+        assert scene.unseen
+        s = (grid_index(t.scene.init_pose.x), grid_index(t.scene.init_pose.z))
+        nbrs = {(s[0] + 1, s[1]), (s[0] - 1, s[1]), (s[0], s[1] + 1), (s[0], s[1] - 1)}
+        opened += nbrs <= scene.navigable
+        w = World(scene, t, lib.constants)
+        for o in w.objects:  # a static receptacle is seen where its initial contents rest
+            if not o.static and o.parent is not None and w.objects[o.parent].static:
+                assert np.min(np.abs(w.points_of(w.objects[o.parent]) - o.pos).sum(axis=1)) <= 0.05
+    assert opened >= 1
+    seen = SceneLibrary.from_trajectories(unseen_dir, [t]).for_trajectory(t)  # the seen way: no such points
+    assert not seen.unseen
+    w = World(seen, t, lib.constants)
+    assert all(len(w.points_of(o)) == len(seen.statics[o.object_id].points) for o in w.objects if o.static)

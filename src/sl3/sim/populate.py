@@ -65,7 +65,20 @@ def populate(world: World) -> None:
         o.is_open = o.kind.open_at_start
         o.is_dirty = t.scene.dirty_and_empty and o.kind.dirtyable
     _initial_containment(world)
+    if world.scene.unseen:
+        _contents_as_points(world)
     world.rebuild_points()
+
+
+def _contents_as_points(world: World) -> None:
+    """Unseen scenes (sl3.sim.unseen): a static receptacle is also seen where its initial contents rest (the
+    episode's own initial state; the seen way has such points from every trajectory's planner actions)."""
+    for o in world.objects:
+        if o.static or o.parent is None:
+            continue
+        r = world.objects[o.parent]
+        if r.static and np.min(np.abs(r.points - o.pos).sum(axis=1)) > 0.05:
+            r.points = np.concatenate([r.points, o.pos[None, :]])
 
 
 def _initial_containment(world: World) -> None:

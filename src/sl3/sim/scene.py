@@ -94,6 +94,7 @@ class FloorPlanScene:
     pickupable_classes: set[str] = field(default_factory=set)
     task_ids: set[str] = field(default_factory=set)  # trajectories whose evidence is included
     splits: set[str] = field(default_factory=set)  # the splits of those trajectories
+    unseen: bool = False  # built the unseen way (sl3.sim.unseen), for one episode; never cached
 
     def merged_with(self, other: FloorPlanScene) -> FloorPlanScene:
         statics = dict(self.statics)

@@ -7,12 +7,23 @@ route:
 - the layout files (navigable points, openable objects with their interaction poses);
 - every other episode of the same floor plan in any split (leave one episode out): their initial states and
   their experts' routes, objectIds and planner coordinates;
-- the episode's own initial state: its start cell and the classes of the objects placed
-  (`scene.object_poses`, placed per episode by `sl3.sim.populate`).
+- the episode's own initial state: its start cell and the objects placed (`scene.object_poses`, placed per
+  episode by `sl3.sim.populate`, with their toggles, dirt and the receptacle each starts in, which AI2-THOR
+  reports at the start as an object's parentReceptacles; sl3 reads it from the planner's naming of it and
+  only picks among the objects already in the scene).
 
 Nothing that only the episode's own low_actions or planner actions reveal (a cell its expert walked, an
 objectId only it names, a place where only its planner says an object rests) enters the scene. Seen floor
 plans keep their scene as before (every trajectory of the data directory, the episode's own included).
+
+Two rules stand in for the evidence the own route would have given (measured on train floor plans treated
+as unseen, never on the reporting set: docs/simulator.md, "Unseen floor plans"):
+
+- a start cell off the known graph is a hole in the layout (the layout files were made with one placement
+  of the objects; a hole is object-sized), so its four neighbours are navigable too;
+- a static receptacle is seen where the objects of the episode's initial state rest on or in it (their
+  positions become its visibility points, after initial containment: `sl3.sim.populate`), as the seen way
+  uses the places ALFRED's planner picks objects from.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sl3.alfred.constants import GRID, HEADINGS
 from sl3.alfred.records import Trajectory, trajectory_to_dict
 from sl3.alfred.splits import TRAINING_SPLITS
 
@@ -59,14 +71,32 @@ def read_episodes(data_dir: Path, floor_plans: set[str] | None = None,
 def unseen_scene(data_dir: Path, episodes: Mapping[str, _Collector], traj: Trajectory) -> FloorPlanScene:
     """The scene of traj's (unseen) floor plan: the layout, every other episode of `episodes`, and traj's
     own initial state; never traj's own route."""
-    from sl3.sim.scene import _Collector, _finish
+    from sl3.sim.scene import _Collector, _finish, grid_index
 
     col = _Collector()
     for task_id, c in episodes.items():
         if task_id != traj.task_id:
             col.update(c)
+    p = traj.scene.init_pose
+    start = (grid_index(p.x), grid_index(p.z))
+    known = start in col.nav or start in _layout_cells(Path(data_dir), traj.scene.floor_plan)
     col.add_initial_state(trajectory_to_dict(traj))
-    return _finish(Path(data_dir), traj.scene.floor_plan, col)
+    scene = _finish(Path(data_dir), traj.scene.floor_plan, col)
+    scene.unseen = True
+    _open_start_hole(scene, start, known)
+    return scene
+
+
+def _open_start_hole(scene: FloorPlanScene, start: tuple[int, int], known: bool) -> None:
+    """A start cell that neither the layout nor another episode knows: its four neighbours are navigable."""
+    if not known:
+        scene.navigable |= {(start[0] + dx, start[1] + dz) for dx, dz in HEADINGS.values()}
+
+
+def _layout_cells(data_dir: Path, floor_plan: str) -> set[tuple[int, int]]:
+    from sl3.alfred.data import load_layout
+
+    return {(round(x / GRID), round(z / GRID)) for x, z in load_layout(data_dir, floor_plan).navigable}
 
 
 def scene_sources(lib: SceneLibrary, trajectories: Iterable[Trajectory]) -> dict[str, Any]:
