@@ -1,13 +1,13 @@
 """save_pretrained / from_pretrained shared by the controller, executor and proposal model.
 
 A model directory holds ``config.json`` ({"model": class name, "format": 1, "config": resolved config,
-"weights_sha256": digest of the weights}), ``model.safetensors`` (the state dict; shared tensors stored
+"files_sha256": {file: SHA-256} of every other file}), ``model.safetensors`` (the state dict; shared tensors stored
 once), the tokenizer (``vocab.json`` or ``hf_tokenizer/``), ``backbone/`` (Hugging Face configs to rebuild
 the architecture offline) and any model-specific files (the executor's ``actions.json``).
 
 Loading validates before it trusts: a missing, truncated, bit-flipped or swapped file is a DataError naming
 the file, what is wrong and what to do (`check_model_dir`), never a traceback from safetensors or json.
-Directories saved before the digest existed load without that check.
+Directories saved before the digests existed load without that check.
 """
 
 from __future__ import annotations
@@ -66,15 +66,33 @@ def read_model_meta(directory: str | Path) -> dict[str, Any]:
     return meta
 
 
-def check_weights(directory: str | Path, meta: dict[str, Any]) -> None:
-    """The weights file exists, is a readable safetensors file and matches the digest config.json recorded."""
-    path = Path(directory) / WEIGHTS_FILE
+def _saved_files(directory: Path) -> list[Path]:
+    """The files of a saved model besides config.json (weights, tokenizer, backbone structure, extras)."""
+    return sorted(p for p in directory.rglob("*") if p.is_file() and p != directory / CONFIG_FILE)
+
+
+def file_digests(directory: Path) -> dict[str, str]:
+    return {str(p.relative_to(directory)): file_sha256(p) for p in _saved_files(directory)}
+
+
+def check_files(directory: str | Path, meta: dict[str, Any]) -> None:
+    """The weights file exists, every file config.json recorded is there with the same SHA-256 (a truncated,
+    damaged or swapped file is found without building the model), and the weights are readable."""
+    d = Path(directory)
+    path = d / WEIGHTS_FILE
     if not path.is_file():
         raise DataError(f"{path}: the model's weights are missing; {FIX}")
-    want = meta.get("weights_sha256")
-    if want is not None and file_sha256(path) != want:
-        raise DataError(f"{path}: the weights differ from those saved (truncated, damaged or replaced: their "
-                        f"SHA-256 does not match {CONFIG_FILE}); {FIX}")
+    digests = meta.get("files_sha256", {})
+    if not isinstance(digests, dict):
+        raise DataError(f"{d / CONFIG_FILE}: \"files_sha256\" must be an object; {FIX}")
+    for name, want in sorted(digests.items(), key=lambda kv: kv[0] != WEIGHTS_FILE):  # the weights first
+        f = d / name
+        if not f.is_file():
+            raise DataError(f"{f}: missing from the saved model; {FIX}")
+        if file_sha256(f) != want:
+            what = "weights" if name == WEIGHTS_FILE else "file"
+            raise DataError(f"{f}: the {what} differ from those saved (truncated, damaged or replaced: the "
+                            f"SHA-256 does not match {CONFIG_FILE}); {FIX}")
     try:
         with safe_open(str(path), framework="pt") as f:
             f.keys()
@@ -88,7 +106,7 @@ def check_model_dir(directory: str | Path, expect: str | None = None) -> dict[st
     if expect is not None and meta["model"] != expect:
         raise DataError(f"{Path(directory) / CONFIG_FILE}: holds a {meta['model']}, not a {expect} "
                         f"(swapped model directories?); {FIX}")
-    check_weights(directory, meta)
+    check_files(directory, meta)
     return meta
 
 
@@ -107,9 +125,9 @@ class Saveable(nn.Module):
         self.backbone.save_structure(d)
         self._save_extra(d)
         save_model(self, str(d / WEIGHTS_FILE))
-        # config.json last, with the digest of the weights, so that a damaged weights file is recognised
+        # config.json last, with the digests of the other files, so that a damaged one is recognised
         meta = {"model": type(self).__name__, "format": FORMAT, "config": config_to_dict(self.config),
-                "weights_sha256": file_sha256(d / WEIGHTS_FILE)}
+                "files_sha256": file_digests(d)}
         (d / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
         return d
 
