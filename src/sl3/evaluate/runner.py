@@ -44,8 +44,11 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
 
 
 def observation_cache_path(split: str, demos: Sequence[Demonstration]) -> Path:
-    """Where the observations of these demonstrations' episodes are cached (keyed by their episode ids)."""
-    ids = "".join(sorted({d.episode_id for d in demos}))
+    """Where the observations of these demonstrations' episodes are cached (keyed by their episode ids and
+    the simulator's world version: a changed world model, e.g. of unseen scenes, is replayed again)."""
+    from sl3.sim.replay import world_version
+
+    ids = world_version() + "".join(sorted({d.episode_id for d in demos}))
     return cache_dir() / f"obs-{split}-{hashlib.sha256(ids.encode()).hexdigest()[:12]}.npz"
 
 

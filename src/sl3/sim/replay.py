@@ -42,6 +42,14 @@ from sl3.sim.world import World
 CACHE_VERSION = 1
 
 
+def world_version() -> str:
+    """What the replayed observations depend on: the scene cache's, the unseen way's and this cache's
+    versions (callers key observation caches by it, so a changed world model is replayed again)."""
+    from sl3.sim import scene, unseen
+
+    return f"scene{scene.CACHE_VERSION}-unseen{unseen.RULES_VERSION}-obs{CACHE_VERSION}"
+
+
 @dataclass
 class TrajectoryReplay:
     task_id: str

@@ -39,7 +39,10 @@ from sl3.alfred.splits import TRAINING_SPLITS
 if TYPE_CHECKING:
     from sl3.sim.scene import FloorPlanScene, SceneLibrary, _Collector
 
-__all__ = ["read_episodes", "scene_sources", "unseen_scene"]
+__all__ = ["RULES_VERSION", "read_episodes", "scene_sources", "unseen_scene"]
+
+# Bumped whenever what an unseen scene holds changes (observation caches of unseen splits are keyed by it).
+RULES_VERSION = 1
 
 
 def read_episodes(data_dir: Path, floor_plans: set[str] | None = None,
