@@ -160,3 +160,19 @@ def test_unseen_rules_open_the_start_hole_and_see_receptacles_by_their_contents(
     assert not seen.unseen
     w = World(seen, t, lib.constants)
     assert all(len(w.points_of(o)) == len(seen.statics[o.object_id].points) for o in w.objects if o.static)
+
+
+def test_an_unseen_floor_plan_without_layout_files_rests_on_the_other_episodes(
+        unseen_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    d = tmp_path / "nolayout"
+    (d / "layouts").mkdir(parents=True)
+    for name in ("train.jsonl.gz", "valid_unseen.jsonl.gz", "constants.json"):
+        (d / name).symlink_to((unseen_dir / name).resolve())
+    for f in (unseen_dir / "layouts").iterdir():
+        if not f.name.startswith(FLOOR_PLAN + "-"):
+            (d / "layouts" / f.name).symlink_to(f.resolve())
+    assert main(["sim", "replay", "--split", "valid_unseen", "--data", str(d), "--limit", "5", "--workers", "1",
+                 "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["trajectories"] == 5 and s["scene_sources"]["layout"] is False
+    assert not s["scene_sources"]["own_expert_route"]

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from sl3.alfred.constants import CLASS_HEIGHT, FLOOR_LEVEL, GRID, MOTIONS
-from sl3.alfred.data import load_constants, load_layout
+from sl3.alfred.data import Layout, load_constants, load_layout
 from sl3.alfred.language import object_class
 from sl3.alfred.records import Trajectory
 from sl3.io import atomic_write, cache_dir
@@ -186,8 +186,8 @@ def _coord(v: Any) -> tuple[float, float, float]:
     return (float(v[0]) / 4.0, float(v[4]) / 4.0, float(v[2]) / 4.0)
 
 
-def _finish(data_dir: Path, floor_plan: str, col: _Collector) -> FloorPlanScene:
-    layout = load_layout(data_dir, floor_plan)
+def _finish(data_dir: Path, floor_plan: str, col: _Collector, layout: Layout | None = None) -> FloorPlanScene:
+    layout = layout if layout is not None else load_layout(data_dir, floor_plan)
     nav = {(grid_index(x), grid_index(z)) for x, z in layout.navigable}
     n_layout = len(nav)
     nav |= col.nav
@@ -423,8 +423,10 @@ class SceneLibrary:
         fp = traj.scene.floor_plan
         if self.is_unseen(fp):
             others = set(self._unseen_episodes().get(fp, {})) - {traj.task_id}
-            return {"unseen": True, "layout": True, "other_episodes": len(others), "own_initial_state": True,
-                    "own_expert_route": False}
+            from sl3.sim.unseen import has_layout
+
+            return {"unseen": True, "layout": has_layout(self.data_dir, fp), "other_episodes": len(others),
+                    "own_initial_state": True, "own_expert_route": False}
         base = self.get(fp)
         others = (base.task_ids if base is not None else set()) - {traj.task_id}
         return {"unseen": False, "layout": True, "other_episodes": len(others), "own_initial_state": True,

@@ -28,18 +28,24 @@ as unseen, never on the reporting set: docs/simulator.md, "Unseen floor plans"):
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sl3.alfred.constants import GRID, HEADINGS
+import numpy as np
+
+from sl3.alfred.constants import HEADINGS
 from sl3.alfred.records import Trajectory, trajectory_to_dict
 from sl3.alfred.splits import TRAINING_SPLITS
 
 if TYPE_CHECKING:
+    from sl3.alfred.data import Layout
     from sl3.sim.scene import FloorPlanScene, SceneLibrary, _Collector
 
-__all__ = ["RULES_VERSION", "read_episodes", "scene_sources", "unseen_scene"]
+log = logging.getLogger(__name__)
+
+__all__ = ["RULES_VERSION", "has_layout", "read_episodes", "scene_sources", "unseen_scene"]
 
 # Bumped whenever what an unseen scene holds changes (observation caches of unseen splits are keyed by it).
 RULES_VERSION = 1
@@ -82,9 +88,10 @@ def unseen_scene(data_dir: Path, episodes: Mapping[str, _Collector], traj: Traje
             col.update(c)
     p = traj.scene.init_pose
     start = (grid_index(p.x), grid_index(p.z))
-    known = start in col.nav or start in _layout_cells(Path(data_dir), traj.scene.floor_plan)
+    layout = _layout(Path(data_dir), traj.scene.floor_plan)
+    known = start in col.nav or start in {(grid_index(x), grid_index(z)) for x, z in layout.navigable}
     col.add_initial_state(trajectory_to_dict(traj))
-    scene = _finish(Path(data_dir), traj.scene.floor_plan, col)
+    scene = _finish(Path(data_dir), traj.scene.floor_plan, col, layout)
     scene.unseen = True
     _open_start_hole(scene, start, known)
     return scene
@@ -96,10 +103,25 @@ def _open_start_hole(scene: FloorPlanScene, start: tuple[int, int], known: bool)
         scene.navigable |= {(start[0] + dx, start[1] + dz) for dx, dz in HEADINGS.values()}
 
 
-def _layout_cells(data_dir: Path, floor_plan: str) -> set[tuple[int, int]]:
-    from sl3.alfred.data import load_layout
+def has_layout(data_dir: Path, floor_plan: str) -> bool:
+    return (Path(data_dir) / "layouts" / f"{floor_plan}-layout.npy").exists()
 
-    return {(round(x / GRID), round(z / GRID)) for x, z in load_layout(data_dir, floor_plan).navigable}
+
+def _layout(data_dir: Path, floor_plan: str) -> Layout:
+    """The floor plan's layout files; a data directory without them (an unseen floor plan's layouts not
+    shipped) gives an empty layout, so the scene rests on the other episodes alone (scene_sources says so)."""
+    from sl3.alfred.data import Layout, load_layout
+
+    if has_layout(data_dir, floor_plan):
+        return load_layout(data_dir, floor_plan)
+    if floor_plan not in _WARNED:
+        _WARNED.add(floor_plan)
+        log.warning("no layout files for unseen %s in %s/layouts: its scenes use the other episodes only",
+                    floor_plan, data_dir)
+    return Layout(floor_plan, np.zeros((0, 2)), (), {})
+
+
+_WARNED: set[str] = set()
 
 
 def scene_sources(lib: SceneLibrary, trajectories: Iterable[Trajectory]) -> dict[str, Any]:
