@@ -77,7 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         rc = args.func(args)
         return int(rc or 0)
     except (UsageError, DataError) as exc:
-        print(f"sl3: error: {exc}", file=sys.stderr)
+        # one line, whatever the message quotes (a parser's multi-line report, a value with a newline)
+        print(f"sl3: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sl3: interrupted", file=sys.stderr)

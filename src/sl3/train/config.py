@@ -215,8 +215,12 @@ def parse_config(preset: str, args: list[str]) -> TrainConfig:
         path.write_text(json.dumps(base))
         try:
             cfg = draccus.parse(TrainConfig, config_path=path, args=args, exit_on_error=False)
-        except draccus.utils.DraccusException as exc:
-            raise UsageError(f"sl3 train: {exc}") from None
+        except draccus.utils.DraccusException as exc:  # its messages for union types span several lines
+            raise UsageError(f"sl3 train: {' '.join(str(exc).split())}") from None
+        except Exception as exc:  # noqa: BLE001 - draccus lets YAML and type errors of a flag's value through
+            flag = next((a for a in args if not _plain(a)), args[-1] if args else "")
+            raise UsageError(f"sl3 train: cannot parse {flag!r} ({type(exc).__name__}: "
+                             f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
     from sl3.train.config_checks import require_device
 
     cfg = resolve(cfg)
@@ -237,6 +241,11 @@ def epochs_overrides(epochs: int | None) -> dict[str, Any]:
     if epochs is None:
         return {}
     return {"optim.max_epochs": epochs, "optim.q_epochs": epochs, "optim.controller_epochs": epochs}
+
+
+def _plain(arg: str) -> bool:
+    """A flag whose value is printable text (draccus's YAML reader refuses control characters)."""
+    return arg.isprintable()
 
 
 def _flag_value(v: Any) -> str:
