@@ -19,22 +19,13 @@ from sl3.errors import UsageError
 from sl3.policies import Policy, policy_class
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.config import TrainConfig
+from sl3.train.algorithms import ALGORITHMS, phases  # noqa: F401 - phases: part of this module's API
 from sl3.train.config_checks import require_device
-from sl3.train.run_files import check_run, is_finished, load_config
 from sl3.train.distributed import World, barrier, init_world
+from sl3.train.run_files import check_run, is_finished, load_config
 from sl3.train.setup import build_policy, prepare_data
-from sl3.train.sl3 import SL3Trainer
-from sl3.train.whole_demo import WholeDemoTrainer
 
 log = logging.getLogger(__name__)
-
-# A policy's `algorithm` -> the trainer that runs it.
-ALGORITHMS = {"sl3": SL3Trainer, "whole_demo": WholeDemoTrainer}
-
-
-def phases(cfg: TrainConfig) -> list[str]:
-    """The phases of a run of this config, in order (its last one done = the run is finished)."""
-    return ALGORITHMS[policy_class(cfg.algorithm.policy).algorithm].phases(cfg)
 
 
 def run_domain(cfg: TrainConfig) -> Domain:

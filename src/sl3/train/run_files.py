@@ -24,6 +24,7 @@ from sl3.errors import DataError, UsageError
 from sl3.models.io import check_model_dir
 from sl3.policies import policy_class
 from sl3.segment.io import read_segmentations
+from sl3.train.algorithms import phases
 from sl3.train.checkpoint import RunState, read_metrics
 from sl3.train.config import TrainConfig
 
@@ -48,8 +49,6 @@ def load_config(run_dir: Path) -> TrainConfig:
 
 def check_state(run_dir: Path, cfg: TrainConfig) -> RunState:
     """state.json lists a prefix of this config's phases (the order the trainer completes them)."""
-    from sl3.train.run import phases
-
     state = RunState.load(run_dir)
     want = phases(cfg)
     if state.done != want[: len(state.done)]:
@@ -129,8 +128,6 @@ def check_models(run_dir: Path, cfg: TrainConfig, state: RunState) -> None:
 
 
 def _last_phase(cfg: TrainConfig) -> str:
-    from sl3.train.run import phases
-
     return phases(cfg)[-1]
 
 
