@@ -138,8 +138,12 @@ def _reproduce(args: argparse.Namespace) -> int:
     from sl3.cli import emit
     from sl3.evaluate.report import reproduce
 
-    out = Path(args.out or f"runs/reproduce-{args.preset}")
+    from sl3.evaluate.report_inputs import check_runs, drop_damaged_results
     from sl3.train.config import epochs_overrides
+
+    out = Path(args.out or f"runs/reproduce-{args.preset}")
+    check_runs(out)  # a damaged trained run stops here, with what to do
+    drop_damaged_results(out, args.split)  # a damaged cached evaluation is computed again
 
     extra = epochs_overrides(args.epochs)
     res = reproduce(args.preset, out, data=args.data, split=args.split, limit=args.limit, seeds=args.seeds,

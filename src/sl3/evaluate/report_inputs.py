@@ -1,0 +1,65 @@
+"""The inputs `sl3 reproduce` reuses, checked before the report trusts them.
+
+OUT/eval/KEY.json caches an evaluation (`evaluate_run`'s result): a damaged one (not a JSON object, another
+split, a section or figure missing or of the wrong type) is removed so that it is computed again, never
+trusted. OUT/runs/*/ are trained runs, too costly to redo silently: a damaged one stops the command with one
+line naming the file and what to do (sl3.train.run_files).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sl3.train.run_files import check_run
+
+log = logging.getLogger(__name__)
+
+SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
+
+
+def eval_result_problem(res: Any, split: str, sections: Sequence[str] = SECTIONS) -> str | None:
+    """The first thing wrong with a cached evaluation result, or None."""
+    if not isinstance(res, dict):
+        return f"expected a JSON object, got {type(res).__name__}"
+    if res.get("split") != split:
+        return f"evaluated on split {res.get('split')!r}, not {split!r}"
+    n = res.get("trajectories")
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        return f'"trajectories" must be a positive integer, got {n!r}'
+    for s in sections:
+        if not isinstance(res.get(s), dict):
+            return f'section "{s}" is missing or not an object'
+    for s in ("end_to_end", "end_to_end_planner"):
+        e = res.get(s, {})
+        if isinstance(e, dict) and "success_rate" in e and not isinstance(e["success_rate"], (dict, int, float)):
+            return f'"{s}.success_rate" has the wrong type'
+    if not isinstance(res.get("wall_s", {}), dict):
+        return '"wall_s" must be an object'
+    return None
+
+
+def drop_damaged_results(out: Path, split: str) -> list[str]:
+    """Remove every OUT/eval/*.json that is not a whole evaluation of `split`; returns what was wrong."""
+    dropped = []
+    for path in sorted((Path(out) / "eval").glob("*.json")):
+        try:
+            problem = eval_result_problem(json.loads(path.read_text(encoding="utf-8")), split,
+                                          ("offline",) if path.stem.startswith("sup-") else SECTIONS)
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            problem = f"not valid JSON ({type(exc).__name__})"
+        if problem:
+            log.warning("%s: damaged evaluation result (%s); it is computed again", path, problem)
+            path.unlink()
+            dropped.append(f"{path}: {problem}")
+    return dropped
+
+
+def check_runs(out: Path) -> None:
+    """Every run directory under OUT/runs/ that holds a config is whole (DataError / UsageError otherwise)."""
+    for run in sorted((Path(out) / "runs").glob("*/")):
+        if (run / "config.json").exists():
+            check_run(run)
