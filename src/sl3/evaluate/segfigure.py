@@ -25,7 +25,7 @@ from matplotlib.text import Text  # noqa: E402
 DPI = 110
 STEP_IN = 0.17  # inches per action: room for one rotated 7 pt action name per step
 LEFT_IN, RIGHT_IN = 0.95, 0.25  # row names on the left
-BAR_IN, GAP_IN, TITLE_IN = 0.26, 0.07, 0.5
+BAR_IN, GAP_IN, TITLE_IN, INDEX_IN = 0.26, 0.07, 0.5, 0.16  # inches: a bar, gaps, the title, the index row
 LABEL_PT, ACTION_PT, TITLE_PT = 7.5, 6.5, 8.5
 WRAP_CHARS, MIN_CHARS, MAX_LINES = 24, 11, 4  # label line length: as wide as room allows, within these
 BOX_PAD = 0.18  # the label box's padding, in font sizes (matplotlib's boxstyle pad)
@@ -169,7 +169,7 @@ def _layout_row(row: Row, measure: _Measure, width: float) -> tuple[list[_Placed
 
 
 def _panel_height(pred_h: list[float], gold_h: list[float], actions_h: float) -> float:
-    return TITLE_IN + sum(pred_h) + 2 * GAP_IN + 2 * BAR_IN + sum(gold_h) + GAP_IN + actions_h + 0.12
+    return TITLE_IN + sum(pred_h) + 2 * GAP_IN + 2 * BAR_IN + sum(gold_h) + GAP_IN + actions_h + INDEX_IN + 0.1
 
 
 def draw_segmentations(panels: Sequence[Panel], path: Path | None = None) -> Drawn:
@@ -223,11 +223,15 @@ def draw_segmentations(panels: Sequence[Panel], path: Path | None = None) -> Dra
         _draw_labels(ax, drawn, pred, pred_top, pred_h, up=True, edge=bar_pred + BAR_IN)
         _draw_labels(ax, drawn, gold, gold_lanes_top, gold_h, up=False, edge=bar_gold)
         for b in {e for s in p.gold.segments for e in s} - {0, n}:  # gold cuts, down through the actions
-            ax.plot([x0 + STEP_IN * b] * 2, [bar_gold, acts_top - act_h], color="0.6", lw=0.6, ls=":", zorder=0)
+            ax.plot([x0 + STEP_IN * b] * 2, [bar_gold, acts_top - act_h + 0.02], color="0.6", lw=0.6, ls=":", zorder=0)
         for k, a in enumerate(p.actions):
             nav = a.split(" ")[0] in NAV_WORDS
             drawn.actions.append(ax.text(x0 + STEP_IN * (k + 0.5), acts_top, a, rotation=90, ha="center", va="top",
                                          fontsize=ACTION_PT, color="0.45" if nav else "black"))
+        ax.text(x0 - 0.08, acts_top - act_h - 0.03, "action", ha="right", va="top", fontsize=ACTION_PT, color="0.3")
+        for k in range(0, n, 10):  # the action index, the x axis both rows share
+            ax.text(x0 + STEP_IN * (k + 0.5), acts_top - act_h - 0.03, str(k), ha="center", va="top",
+                    fontsize=ACTION_PT, color="0.3")
         top -= _panel_height(pred_h, gold_h, act_h)
         if i < len(panels) - 1:
             ax.plot([0.1, width - 0.1], [top, top], color="0.8", lw=0.8)
