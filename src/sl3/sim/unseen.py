@@ -39,9 +39,11 @@ from sl3.alfred.constants import HEADINGS
 from sl3.alfred.records import Trajectory, trajectory_to_dict
 from sl3.alfred.splits import TRAINING_SPLITS
 
+from sl3.sim.floorplan import Evidence, FloorPlanScene, build_scene, grid_index
+
 if TYPE_CHECKING:
     from sl3.alfred.data import Layout
-    from sl3.sim.scene import FloorPlanScene, SceneLibrary, _Collector
+    from sl3.sim.scene import SceneLibrary
 
 log = logging.getLogger(__name__)
 
@@ -52,14 +54,13 @@ RULES_VERSION = 1
 
 
 def read_episodes(data_dir: Path, floor_plans: set[str] | None = None,
-                  splits: Iterable[str] | None = None) -> dict[str, dict[str, _Collector]]:
+                  splits: Iterable[str] | None = None) -> dict[str, dict[str, Evidence]]:
     """floor plan -> task_id -> what that one episode shows (initial state and expert route), from every
     split file but the training ones (an unseen floor plan occurs in none of them by definition).
     floor_plans: keep only these (None: all); splits: read these split files instead (benchmarks)."""
     from sl3.alfred.data import read_records
-    from sl3.sim.scene import _Collector
 
-    out: dict[str, dict[str, _Collector]] = {}
+    out: dict[str, dict[str, Evidence]] = {}
     for path in sorted(Path(data_dir).glob("*.jsonl.gz")):
         split = path.name[: -len(".jsonl.gz")]
         if (split in TRAINING_SPLITS) if splits is None else (split not in set(splits)):
@@ -71,18 +72,16 @@ def read_episodes(data_dir: Path, floor_plans: set[str] | None = None,
             if floor_plans is not None and fp not in floor_plans:
                 continue
             obj["split"] = split
-            col = _Collector()
+            col = Evidence()
             col.add(obj)
             out.setdefault(fp, {})[str(obj["task_id"])] = col
     return out
 
 
-def unseen_scene(data_dir: Path, episodes: Mapping[str, _Collector], traj: Trajectory) -> FloorPlanScene:
+def unseen_scene(data_dir: Path, episodes: Mapping[str, Evidence], traj: Trajectory) -> FloorPlanScene:
     """The scene of traj's (unseen) floor plan: the layout, every other episode of `episodes`, and traj's
     own initial state; never traj's own route."""
-    from sl3.sim.scene import _Collector, _finish, grid_index
-
-    col = _Collector()
+    col = Evidence()
     for task_id, c in episodes.items():
         if task_id != traj.task_id:
             col.update(c)
@@ -91,7 +90,7 @@ def unseen_scene(data_dir: Path, episodes: Mapping[str, _Collector], traj: Traje
     layout = _layout(Path(data_dir), traj.scene.floor_plan)
     known = start in col.nav or start in {(grid_index(x), grid_index(z)) for x, z in layout.navigable}
     col.add_initial_state(trajectory_to_dict(traj))
-    scene = _finish(Path(data_dir), traj.scene.floor_plan, col, layout)
+    scene = build_scene(Path(data_dir), traj.scene.floor_plan, col, layout)
     scene.unseen = True
     _open_start_hole(scene, start, known)
     return scene
