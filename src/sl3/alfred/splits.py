@@ -22,5 +22,5 @@ def require_split(data_dir: Path | str, split: str) -> Path:
     path = Path(data_dir) / f"{split}.jsonl.gz"
     if not path.exists():
         have = ", ".join(available_splits(Path(data_dir))) or "none"
-        raise UsageError(f"--split {split}: no such split in {data_dir} (splits there: {have})")
+        raise UsageError(f"split {split!r} not found in {data_dir} (splits there: {have})")
     return path
