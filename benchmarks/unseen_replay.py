@@ -17,7 +17,8 @@ while changing the world model). `--set tuning-all` replays every train floor pl
 each treated as unseen in turn (its scene built from the layout and the floor plan's other train episodes,
 exactly what a held-out set gives it), on the real data directory: the tuning signal, ~5,700 trajectories.
 Prints success overall and per task type with n, the top failure reasons and the scene sources; `--json`
-prints one object.
+prints one object. `--no-other-episodes` (an ablation, tuning/reporting sets) builds the scenes from the
+layout and the episode's own initial state only.
 """
 
 from __future__ import annotations
@@ -103,6 +104,26 @@ def leave_each_out(data: Path, floor_plans: list[str], limit: int | None, worker
     return s
 
 
+def without_other_episodes(tmp: Path, limit: int | None, workers: int) -> dict[str, Any]:
+    """The ablation: valid_unseen replayed with scenes from the layout and the own initial state only."""
+    from sl3.alfred.data import load_split
+    from sl3.sim.replay import replay_all, summarize
+    from sl3.sim.scene import SceneLibrary
+    from sl3.sim.unseen import scene_sources
+
+    class NoOtherEpisodes(SceneLibrary):
+        def _unseen_episodes(self) -> dict[str, dict[str, Any]]:
+            if self._episodes is None:
+                self._episodes = {fp: {} for fp in super()._unseen_episodes()}
+            return self._episodes
+
+    trajs = load_split(tmp, "valid_unseen", limit=limit).trajectories
+    lib = NoOtherEpisodes(tmp)
+    s = summarize("valid_unseen (no other episodes)", replay_all(trajs, lib, workers, False, False))
+    s["scene_sources"] = scene_sources(lib, trajs)
+    return s
+
+
 def render(s: dict[str, Any], hold: list[str], tmp: Path) -> str:
     lines = [f"held out ({len(hold)}): {' '.join(hold)}  (data dir {tmp})",
              f"valid_unseen replay success {100 * s['success_rate']:.2f}% of {s['trajectories']}"]
@@ -135,6 +156,7 @@ def main() -> int:
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--no-other-episodes", action="store_true", help="ablation: scenes without other episodes")
     args = ap.parse_args()
     data = resolve_data_dir(args.data)
     fps = floor_plans_of(data / "train.jsonl.gz")
@@ -149,7 +171,10 @@ def main() -> int:
     if Path.cwd().resolve() in tmp.resolve().parents:
         raise SystemExit(f"{tmp}: the temporary data directory must be outside the repository")
     make_data_dir(data, tmp, hold)
-    s = replay_split(tmp, "valid_unseen", limit=args.limit, workers=args.workers, progress=False).summary
+    if args.no_other_episodes:
+        s = without_other_episodes(tmp, args.limit, args.workers)
+    else:
+        s = replay_split(tmp, "valid_unseen", limit=args.limit, workers=args.workers, progress=False).summary
     s["held_out"] = hold
     s["set"] = args.set
     print(json.dumps(s) if args.json else render(s, hold, tmp))
