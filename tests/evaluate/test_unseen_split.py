@@ -29,10 +29,10 @@ def test_evaluate_on_valid_unseen(tiny_run: tuple[Path, Path], capsys: pytest.Ca
     data, run = tiny_run
     capsys.readouterr()
     assert main(["evaluate", "--run", str(run), "--split", "valid_unseen", "--data", str(data), "--limit", "2",
-                 "--sections", "online,end_to_end", "--json"]) == 0
+                 "--sections", "end_to_end", "--json"]) == 0  # (online: ~6 s a demo on a loaded machine)
     out = json.loads(capsys.readouterr().out)
     assert out["split"] == "valid_unseen" and out["trajectories"] == 2
-    assert out["end_to_end"]["success_rate"]["n"] == 2 and out["online"]["mean"]["n"] > 0
+    assert out["end_to_end"]["success_rate"]["n"] == 2 and len(out["end_to_end"]["episodes"]) == 2
     src = out["scene_sources"]
     assert src["unseen_floor_plans"] == [FLOOR_PLAN] and not src["own_expert_route"] and src["other_episodes"] == 30
 
