@@ -41,7 +41,7 @@ class ExpertExecutor:
     def start(self, description: str) -> list[Any]:
         return list(self.segments[int(description)])
 
-    def step(self, state: list[Any], *obs: Any) -> tuple[_Out, list[Any]]:
+    def step(self, state: list[Any], *obs: Any, **_: Any) -> tuple[_Out, list[Any]]:
         if not state:
             return _Out(None, True), state
         return _Out(state[0], False), state[1:]
@@ -53,7 +53,7 @@ class UselessExecutor:
     def start(self, description: str) -> None:
         return None
 
-    def step(self, state: None, *obs: Any) -> tuple[_Out, None]:
+    def step(self, state: None, *obs: Any, **_: Any) -> tuple[_Out, None]:
         return _Out(ActionSpec("PutObject", "Apple", "CounterTop"), False), state
 
 

@@ -50,7 +50,7 @@ class ContinuingExecutor:
     def fork(self, state: int) -> int:
         return state
 
-    def step(self, state: int, *obs: Any) -> tuple[_Out, int]:
+    def step(self, state: int, *obs: Any, **_: Any) -> tuple[_Out, int]:
         if state >= len(self.actions):
             return _Out(None, True), state
         return _Out(self.actions[state], False), state + 1

@@ -177,3 +177,26 @@ def test_score_chunks_respect_the_token_budget():
     assert [job for c in chunks for job in c] == jobs  # every job once, in order
     assert all(len(c) == 1 or len(c) * max(lens[k] for k, _ in c) <= 9 for c in chunks)
     assert plan_chunks(jobs[:1], lens, max_tokens=1) == [jobs[:1]]  # an oversized window still gets its chunk
+
+
+def test_allowed_filter_rules_actions_out_of_compact_decoding(t5_dir):
+    """`step(..., allowed=f)` never returns an action f rules out, and leaves the rest of the distribution
+    as it was: the argmax among the allowed actions (or STOP)."""
+    ex = _executor("compact", "tiny", t5_dir)
+    obs = synthetic_obs(6, 3)
+    only_nav = lambda spec: spec.object_class is None  # noqa: E731
+    for sampled in (False, True):
+        g = torch.Generator().manual_seed(0)
+        st = ex.start(DESCS[0])
+        for t in range(6):
+            out, st = ex.step(st, obs[0][t], obs[1][t], obs[2][t], greedy=not sampled, generator=g, allowed=only_nav)
+            if out.stop:
+                break
+            assert out.action is not None and out.action.object_class is None
+    # greedy with the filter = the argmax of the unfiltered first-token distribution over allowed ids
+    st = ex.start(DESCS[1])
+    free, _ = ex.step(ex.fork(st), obs[0][0], obs[1][0], obs[2][0])
+    out, _ = ex.step(st, obs[0][0], obs[1][0], obs[2][0], allowed=only_nav)
+    ok = [ex.codec.stop_id] + [i + ex.codec.vocab.N_SPECIAL for i, s in enumerate(ex.codec.vocab.specs) if only_nav(s)]
+    best = max(ok, key=lambda i: float(free.log_probs[i]))
+    assert out.tokens == (best,)

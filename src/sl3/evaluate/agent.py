@@ -14,6 +14,7 @@ from typing import Any, Callable, Sequence
 import torch
 
 from sl3.alfred.language import is_navigation_description
+from sl3.sim.grounding import grounding
 from sl3.domain import ActionSpec
 from sl3.policies import Policy
 
@@ -46,19 +47,22 @@ def expert_observations(env: Any, trajectory: Any) -> list[dict[str, Any]]:
 
 def run_executor(executor: Any, env: Any, obs: dict[str, Any], description: str, max_steps: int,
                  on_step: Callable[[dict[str, Any]], bool] | None = None,
-                 max_fails: int | None = None, state: Any = None) -> tuple[Rollout, dict[str, Any]]:
+                 max_fails: int | None = None, state: Any = None,
+                 grounded: bool = True) -> tuple[Rollout, dict[str, Any]]:
     """Roll pi_E out for one description from the env's current state until STOP, an unparsable action,
     `max_steps`, `max_fails` actions refused by the simulator (ALFRED's evaluation ends an episode at
     its 10th failed action), or `on_step(info)` returning True (e.g. the goal holds). `state`: pi_E's
     rollout state to continue (`Policy.start_executor`, e.g. forced on the expert prefix); default
-    `executor.start(description)`. Returns the rollout and the last obs."""
+    `executor.start(description)`. `grounded`: pi_E chooses only among the actions it can point at in the
+    current observation (sl3.sim.grounding: objects in view, the held object for a put), as ALFRED's
+    agents act through a mask on the frame. Returns the rollout and the last obs."""
     state = executor.start(description) if state is None else state
     acts: list[ActionSpec] = []
     failed = 0
     for _ in range(max_steps):
         if max_fails is not None and failed >= max_fails:
             break
-        out, state = executor.step(state, *obs_tensors(obs))
+        out, state = executor.step(state, *obs_tensors(obs), **({"allowed": grounding(obs)} if grounded else {}))
         if out.stop or out.action is None:
             return Rollout(acts, failed, out.stop, len(acts)), obs
         obs, _, _, _, info = env.step(out.action)
@@ -81,6 +85,8 @@ class Agent:
     # pi_E's descriptions in the teacher-forced protocols: "controller" (pi_C on the gold plan prefix, the
     # paper's setting) or "gold" (the human steps), so controller and executor errors separate
     descriptions: str = "controller"
+    # pi_E acts only on what it can point at in view (sl3.sim.grounding); False: the raw argmax (ablation)
+    grounded: bool = True
 
     def __post_init__(self) -> None:
         if self.descriptions not in DESCRIPTION_SOURCES:

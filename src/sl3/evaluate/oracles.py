@@ -45,5 +45,5 @@ class ExpertInteractions:
     def start(self, description: str) -> list[Any]:
         return self.segments.pop(0) if self.segments else []
 
-    def step(self, state: list[Any], *obs: Any) -> tuple[OracleStep, list[Any]]:
+    def step(self, state: list[Any], *obs: Any, **_: Any) -> tuple[OracleStep, list[Any]]:
         return (OracleStep(None, True), state) if not state else (OracleStep(state[0], False), state[1:])

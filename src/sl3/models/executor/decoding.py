@@ -16,7 +16,7 @@ mode, tokens up to the '.' terminator (or STOP) in text mode. On top of those:
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -72,10 +72,14 @@ class Decoding(ExecutorModel):
         hidden, cache = self.backbone.decode(memory, inputs_embeds=x, cache=cache, use_cache=True)
         return torch.log_softmax(self.logits(hidden).float(), dim=-1), cache
 
-    def _choose(self, logp: Tensor, greedy: bool, generator: torch.Generator | None) -> Tensor:
-        """Next token of each row of logp (B, V) -> (B,): argmax or a sample, never a codec-banned id."""
+    def _choose(self, logp: Tensor, greedy: bool, generator: torch.Generator | None,
+                banned: Tensor | None = None) -> Tensor:
+        """Next token of each row of logp (B, V) -> (B,): argmax or a sample, never a codec-banned id nor
+        one of ``banned`` (V,) bool."""
         masked = logp.clone()
         masked[:, list(self.codec.never_predict)] = float("-inf")
+        if banned is not None:
+            masked[:, banned.to(masked.device)] = float("-inf")
         if greedy:
             return masked.argmax(-1)
         return torch.multinomial(masked.exp(), 1, generator=generator)[:, 0]
@@ -88,6 +92,7 @@ class Decoding(ExecutorModel):
         obs_embed: Tensor,
         greedy: bool = True,
         generator: torch.Generator | None = None,
+        banned: Tensor | None = None,
     ) -> tuple[list[StepOutput], Any]:
         """Decode the next action step of B rollouts sharing ``cache``.
 
@@ -105,7 +110,7 @@ class Decoding(ExecutorModel):
         tokens: list[list[int]] = [[] for _ in range(b)]
         totals = [0.0] * b
         while True:
-            tok = self._choose(logp, greedy, generator)
+            tok = self._choose(logp, greedy, generator, banned)
             for i in range(b):
                 t = int(tok[i])
                 tokens[i].append(t)
@@ -140,16 +145,32 @@ class Decoding(ExecutorModel):
         state_feats: Tensor,
         greedy: bool = True,
         generator: torch.Generator | None = None,
+        allowed: Callable[[ActionSpec], bool] | None = None,
     ) -> tuple[StepOutput, ExecutorState]:
         """Decode the next action step given the current observation (K, F), (K,), (S,).
 
         Costs one decoder position per token of the step (compact mode: one) thanks to the cache.
-        ``greedy=False`` samples each token instead. The returned state replaces ``state``.
+        ``greedy=False`` samples each token instead. ``allowed``: the actions the agent can take from here
+        (e.g. only objects in view, as ALFRED's pointing interface; the domain's filter): in compact mode
+        the others are never chosen (STOP always can be); text mode decodes without it. The returned state
+        replaces ``state``.
         """
         prev = torch.tensor([state.next_input], dtype=torch.long, device=self.device)
         obs = self.embed_step(obs_feats, obs_mask, state_feats)
-        (out,), cache = self._decode_step(state.memory, state.cache, prev, obs, greedy, generator)
+        (out,), cache = self._decode_step(state.memory, state.cache, prev, obs, greedy, generator,
+                                          self._banned(allowed))
         return out, ExecutorState(state.memory, cache, out.tokens[-1], state.steps + 1)
+
+    def _banned(self, allowed: Callable[[ActionSpec], bool] | None) -> Tensor | None:
+        """(V,) bool: the compact action ids ``allowed`` rules out; None without a filter or in text mode
+        (there an action is several tokens, and a mask per token cannot say which actions it completes)."""
+        vocab = getattr(self.codec, "vocab", None)
+        if allowed is None or vocab is None:
+            return None
+        banned = torch.zeros(self.codec.size, dtype=torch.bool)
+        for i, spec in enumerate(vocab.specs):
+            banned[i + vocab.N_SPECIAL] = not allowed(spec)
+        return banned
 
     def fork(self, state: ExecutorState) -> ExecutorState:
         """An independent copy of a rollout state (e.g. to try STOP and an action from the same prefix);
