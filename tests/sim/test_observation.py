@@ -28,14 +28,21 @@ def test_tensors_match_text_along_expert_episodes() -> None:
             assert o["state_feats"].shape == (ob.STATE_FEATURES,)
             assert not o["obs_feats"][~o["obs_mask"]].any()
             assert ob.features_text(o["obs_feats"], o["obs_mask"], o["state_feats"]) == ob.observation_text(w)
-            # class one-hot: one per listed object, the visible classes
+            # class one-hot: one per listed object; the visible classes, then far ones (far flag set)
             v = w.view()
             vis = sorted(w.objects[i].cls for i in np.flatnonzero(v.visible))[: ob.MAX_OBJECTS]
-            got = sorted(
-                OBJECT_CLASSES[int(np.argmax(r[: ob.NUM_CLASSES]))] for r in o["obs_feats"][o["obs_mask"]]
-            )
+            rows = o["obs_feats"][o["obs_mask"]]
+            far = rows[:, ob.OBJECT_FEATURES - 2] > 0.5
+            got = sorted(OBJECT_CLASSES[int(np.argmax(r[: ob.NUM_CLASSES]))] for r in rows[~far])
             if len(vis) <= ob.MAX_OBJECTS:
                 assert got == vis
+            assert not far[: int((~far).sum())].any()  # far rows come after the ones in reach
+            for r in rows[far]:
+                assert r[ob.NUM_CLASSES] <= 1.0 and r[-1] <= 1.0 + 1e-6  # capped at reach; within FAR_RANGE
+                assert abs(r[ob.NUM_CLASSES + 3]) <= 1.0 + 1e-6  # in the field of view
+            # free space: MoveAhead succeeds exactly where the observation says the cell ahead is free
+            ahead = o["state_feats"][ob.STATE_FEATURES - 4] > 0.5
+            assert ahead == (w.check(to_act("MoveAhead"))[0] == "")
             w.apply(to_act(a))
 
 

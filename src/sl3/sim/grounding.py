@@ -17,9 +17,10 @@ import numpy as np
 
 from sl3.alfred.constants import NAVIGATION_ACTIONS, OBJECT_CLASSES
 from sl3.domain.actions import ActionSpec
-from sl3.sim.observation import FLAG_NAMES, NUM_CLASSES
+from sl3.sim.observation import FAR_COLUMNS, FLAG_NAMES, NUM_CLASSES, OBJECT_FEATURES
 
 _FLAG = {n: NUM_CLASSES + 5 + i for i, n in enumerate(FLAG_NAMES)}  # column of each flag in an object row
+_FAR = OBJECT_FEATURES - len(FAR_COLUMNS)  # the far flag: listed beyond reach, not to be acted on
 # the property an action needs of its object, and the state it must not be in already
 _NEEDS: dict[str, tuple[str, str | None, bool]] = {
     "PickupObject": ("pickupable", None, False),
@@ -34,6 +35,7 @@ _NEEDS: dict[str, tuple[str, str | None, bool]] = {
 def grounding(obs: Mapping[str, Any]) -> Callable[[ActionSpec], bool]:
     """The filter of one observation {"obs_feats" (K, F), "obs_mask" (K,), "state_feats" (S,)}."""
     feats = np.asarray(obs["obs_feats"])[np.asarray(obs["obs_mask"], dtype=bool)]
+    feats = feats[feats[:, _FAR] < 0.5]
     state = np.asarray(obs["state_feats"])
     held = OBJECT_CLASSES[int(state[:NUM_CLASSES].argmax())] if state[NUM_CLASSES] > 0.5 else None
     # per action, the classes in view it can act on (sets: the decoder asks for every spec of its vocabulary)

@@ -8,8 +8,20 @@ Per visible object (the K_max nearest, by horizontal distance, then objectId), O
   C + 4           elevation / 45 degrees (positive = below the view centre)
   C + 5 ...       flags: openable, open, toggleable, on, pickupable, receptacle, hot, cold, clean, dirty,
                   sliced, static; then number of objects inside / 5
+  last two        far flag, distance / FAR_RANGE (see below)
+After the objects in view (within reach, 1.5 m, and the 90-degree field of view), up to MAX_FAR objects out of
+view but ahead (within FAR_RANGE and +-45 degrees of the heading: beyond reach, or above or below the view;
+not hidden in a container or held) are listed, nearest first, with the far flag set, their distance column
+capped at the reach (1.0), elevation clipped to the view, and their distance / FAR_RANGE in the last column:
+what an agent needs to head for a fridge across the room, or to look down at the apple at its feet. No occlusion is modelled (the symbolic
+world has no walls between objects), so a far object may be behind a wall; only objects in view can be
+acted on (sl3.sim.grounding ignores far rows).
 State (STATE_FEATURES floats): one-hot class of the held object (C), holding flag, held hot/cold/clean/sliced,
-one-hot horizon over (-30, -15, 0, 15, 30, 45, 60), horizon / 60, sin and cos of the agent's rotation.
+one-hot horizon over (-30, -15, 0, 15, 30, 45, 60), horizon / 60, sin and cos of the agent's rotation; then
+free space: whether the cell 0.25 m ahead, to the left, to the right and behind is navigable (MoveAhead
+after 0, 1 or 2 turns would succeed), so that an agent facing a wall can tell.
+A "last action refused" signal is not part of it: the expert demonstrations pi_E learns from never see a
+refused action, so the feature would be constant in training.
 The paper's executor embeds ResNet features of the frame (§4); ours is this symbolic channel.
 """
 
@@ -20,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sl3.alfred.constants import HALF_FOV, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, OBJECT_CLASSES, VISIBILITY_DISTANCE
+from sl3.alfred.constants import HALF_FOV, HEADINGS, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, OBJECT_CLASSES, VISIBILITY_DISTANCE
 from sl3.alfred.language import class_words
 
 if TYPE_CHECKING:
@@ -33,7 +45,10 @@ FLAG_NAMES = (
     "sliced", "static",
 )  # fmt: skip
 GEOMETRY = ("dist", "sin_bearing", "cos_bearing", "bearing", "elevation")
-OBJECT_FEATURES = NUM_CLASSES + len(GEOMETRY) + len(FLAG_NAMES) + 1
+FAR_COLUMNS = ("far", "far_dist")
+OBJECT_FEATURES = NUM_CLASSES + len(GEOMETRY) + len(FLAG_NAMES) + 1 + len(FAR_COLUMNS)
+FAR_RANGE = 6.0  # metres: objects beyond reach but within this distance in the field of view are listed
+MAX_FAR = 12
 HORIZONS = tuple(range(HORIZON_MIN, HORIZON_MAX + 1, HORIZON_STEP))  # (-30, -15, 0, 15, 30, 45, 60)
 # Scales of the geometry features: ALFRED's default visibility distance and the half field of view, so that
 # everything in view lies in [0, 1] and [-1, 1]; the horizon over its lower bound.
@@ -41,11 +56,14 @@ DIST_SCALE = VISIBILITY_DISTANCE
 ANGLE_SCALE = HALF_FOV
 HORIZON_SCALE = float(HORIZON_MAX)
 HELD_FLAGS = ("hot", "cold", "clean", "sliced")
-STATE_FEATURES = NUM_CLASSES + 1 + len(HELD_FLAGS) + len(HORIZONS) + 1 + 2
+FREE_DIRECTIONS = ("ahead", "left", "right", "behind")  # degrees clockwise from the heading: 0, 270, 90, 180
+_TURNS = (0, 270, 90, 180)
+STATE_FEATURES = NUM_CLASSES + 1 + len(HELD_FLAGS) + len(HORIZONS) + 1 + 2 + len(FREE_DIRECTIONS)
 MAX_OBJECTS = 40
 _G = NUM_CLASSES  # first geometry column
 _F = NUM_CLASSES + len(GEOMETRY)  # first flag column
 _N = _F + len(FLAG_NAMES)  # contents column
+_FAR = _N + 1  # far flag column, then the far distance
 
 
 def _flags(world: World, i: int) -> list[float]:
@@ -65,31 +83,57 @@ def visible_order(world: World) -> list[int]:
     return order[:MAX_OBJECTS]
 
 
-COMPACT_OBJECT = len(GEOMETRY) + len(FLAG_NAMES) + 1  # object row without the one-hot class
-COMPACT_STATE = 8  # held class index (-1 none), hot, cold, clean, sliced, horizon, rotation, 0
+def far_order(world: World, listed: int) -> list[int]:
+    """Indices of the objects beyond reach in the field of view the observation lists after the `listed`
+    visible ones: nearest first, at most MAX_FAR and MAX_OBJECTS - listed."""
+    v = world.view()
+    cand = [i for i in np.flatnonzero(~v.visible & (v.dist <= FAR_RANGE) & (np.abs(v.bearing) <= HALF_FOV)).tolist()
+            if not world.hidden(world.objects[i])]
+    cand.sort(key=lambda i: (round(float(v.dist[i]), 6), world.objects[i].object_id))
+    return cand[: max(0, min(MAX_FAR, MAX_OBJECTS - listed))]
+
+
+def free_space(world: World) -> list[float]:
+    """1.0 where the cell 0.25 m away in each of FREE_DIRECTIONS (relative to the heading) is navigable."""
+    out = []
+    for turn in _TURNS:
+        dx, dz = HEADINGS[(world.pose.rotation + turn) % 360]  # one grid cell along that direction
+        out.append(float((world.pose.ix + dx, world.pose.iz + dz) in world.scene.navigable))
+    return out
+
+
+COMPACT_OBJECT = len(GEOMETRY) + len(FLAG_NAMES) + 1 + len(FAR_COLUMNS)  # object row without the one-hot class
+# held class index (-1 none), hot, cold, clean, sliced, horizon, rotation, 0, then free space ahead/left/right/behind
+COMPACT_STATE = 8 + len(FREE_DIRECTIONS)
 
 
 def observe_compact(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The observation in the cache's compact form: class indices int16 (k,), rows float32
     (k, COMPACT_OBJECT) = feature columns C.. of the k listed objects, state float32 (COMPACT_STATE,)."""
     v = world.view()
-    order = visible_order(world)
+    near = visible_order(world)
+    order = near + far_order(world, len(near))
     cls = np.zeros(len(order), dtype=np.int16)
     rows = np.zeros((len(order), COMPACT_OBJECT), dtype=np.float32)
     for k, i in enumerate(order):
         o = world.objects[i]
         cls[k] = CLASS_INDEX.get(o.cls, 0)
         b = math.radians(float(v.bearing[i]))
-        rows[k, :5] = (float(v.dist[i]) / DIST_SCALE, math.sin(b), math.cos(b), float(v.bearing[i]) / ANGLE_SCALE,
-                       float(v.elevation[i]) / ANGLE_SCALE)  # fmt: skip
+        far = k >= len(near)
+        elev = min(max(float(v.elevation[i]), -HALF_FOV), HALF_FOV)  # a far object's nearest point may be off
+        rows[k, :5] = (min(float(v.dist[i]) / DIST_SCALE, 1.0), math.sin(b), math.cos(b),
+                       float(v.bearing[i]) / ANGLE_SCALE, elev / ANGLE_SCALE)  # fmt: skip
         rows[k, 5 : 5 + len(FLAG_NAMES)] = _flags(world, i)
-        rows[k, -1] = len(o.contents) / 5.0
+        rows[k, 5 + len(FLAG_NAMES)] = len(o.contents) / 5.0
+        if far:
+            rows[k, -2:] = (1.0, float(v.dist[i]) / FAR_RANGE)
     st = np.zeros(COMPACT_STATE, dtype=np.float32)
     held = world.held_object()
     st[0] = CLASS_INDEX[held.cls] if held is not None else -1
     if held is not None:
         st[1:5] = (float(held.hot), float(held.cold), float(held.clean), float(held.is_sliced))
     st[5], st[6] = world.pose.horizon, world.pose.rotation
+    st[8:] = free_space(world)
     return cls, rows, st
 
 
@@ -124,6 +168,7 @@ def expand_states(st: np.ndarray) -> np.ndarray:
     r = np.radians(st[:, 6])
     out[:, h0 + len(HORIZONS) + 1] = np.sin(r)
     out[:, h0 + len(HORIZONS) + 2] = np.cos(r)
+    out[:, h0 + len(HORIZONS) + 3 :] = st[:, 8:]
     return out
 
 
@@ -157,13 +202,24 @@ def _object_text(
     return f"{class_words(cls)} {dist:.2f}m {side}, {elev:+.0f}°{extra}"
 
 
-def _state_text(held_cls: str | None, held_flags: dict[str, bool], horizon: int) -> str:
+def _state_text(held_cls: str | None, held_flags: dict[str, bool], horizon: int, free: list[bool]) -> str:
     if held_cls is None:
         hold = "holding nothing"
     else:
         st = [f for f in HELD_FLAGS if held_flags[f]]
         hold = f"holding the {class_words(held_cls)}" + (f" ({', '.join(st)})" if st else "")
-    return f"horizon {horizon:+d}°; {hold}"
+    open_ = [d for d, f in zip(FREE_DIRECTIONS, free) if f]
+    return f"horizon {horizon:+d}°; {hold}; free: {', '.join(open_) if open_ else 'none'}"
+
+
+def _far_text(cls: str, dist: float, bearing: float) -> str:
+    side = "ahead" if abs(bearing) < 0.5 else f"{abs(bearing):.0f}° {'right' if bearing > 0 else 'left'}"
+    return f"{class_words(cls)} {dist:.2f}m {side}"
+
+
+def _join(head: str, near: list[str], far: list[str]) -> str:
+    out = f"{head}; see: " + ("; ".join(near) if near else "nothing")
+    return out + ("; far: " + "; ".join(far) if far else "")
 
 
 def observation_text(world: World) -> str:
@@ -171,7 +227,8 @@ def observation_text(world: World) -> str:
     Built from the world directly (the same numbers as the tensors, rounded as float32)."""
     v = world.view()
     parts = []
-    for i in visible_order(world):
+    near = visible_order(world)
+    for i in near:
         o = world.objects[i]
         fl = dict(zip(FLAG_NAMES, (bool(x) for x in _flags(world, i))))
         parts.append(
@@ -179,18 +236,24 @@ def observation_text(world: World) -> str:
                          float(np.float32(float(v.bearing[i]) / ANGLE_SCALE)) * ANGLE_SCALE,
                          float(np.float32(float(v.elevation[i]) / ANGLE_SCALE)) * ANGLE_SCALE, fl, len(o.contents))
         )  # fmt: skip
+    far = [_far_text(world.objects[i].cls, float(np.float32(float(v.dist[i]) / FAR_RANGE)) * FAR_RANGE,
+                     float(np.float32(float(v.bearing[i]) / ANGLE_SCALE)) * ANGLE_SCALE)
+           for i in far_order(world, len(near))]  # fmt: skip
     held = world.held_object()
     hf = {f: bool(getattr(held, "is_sliced" if f == "sliced" else f)) for f in HELD_FLAGS} if held else {}
-    head = _state_text(held.cls if held else None, hf, world.pose.horizon)
-    return f"{head}; see: " + ("; ".join(parts) if parts else "nothing")
+    head = _state_text(held.cls if held else None, hf, world.pose.horizon, [x > 0.5 for x in free_space(world)])
+    return _join(head, parts, far)
 
 
 def features_text(obs_feats: np.ndarray, obs_mask: np.ndarray, state_feats: np.ndarray) -> str:
     """The text of an observation decoded from its tensors alone (inverse of observe, up to rounding)."""
-    parts = []
+    parts, far = [], []
     for k in np.flatnonzero(obs_mask):
         row = obs_feats[k]
         cls = OBJECT_CLASSES[int(np.argmax(row[:NUM_CLASSES]))]
+        if row[_FAR] > 0.5:
+            far.append(_far_text(cls, float(row[_FAR + 1]) * FAR_RANGE, float(row[_G + 3]) * ANGLE_SCALE))
+            continue
         fl = {n: bool(row[_F + j] > 0.5) for j, n in enumerate(FLAG_NAMES)}
         parts.append(
             _object_text(cls, float(row[_G]) * DIST_SCALE, float(row[_G + 3]) * ANGLE_SCALE,
@@ -201,5 +264,6 @@ def features_text(obs_feats: np.ndarray, obs_mask: np.ndarray, state_feats: np.n
     hf = {f: bool(s[NUM_CLASSES + 1 + j] > 0.5) for j, f in enumerate(HELD_FLAGS)}
     h0 = NUM_CLASSES + 5
     horizon = round(float(s[h0 + len(HORIZONS)]) * HORIZON_SCALE)
-    head = _state_text(held_cls, hf, horizon)
-    return f"{head}; see: " + ("; ".join(parts) if parts else "nothing")
+    free = [bool(x > 0.5) for x in s[h0 + len(HORIZONS) + 3 :]]
+    head = _state_text(held_cls, hf, horizon, free)
+    return _join(head, parts, far)

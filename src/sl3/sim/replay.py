@@ -39,7 +39,7 @@ from sl3.sim.tasks import goal_satisfied
 from sl3.io import atomic_write
 from sl3.sim.world import World
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: far objects and free space in the observation
 
 
 def world_version() -> str:
