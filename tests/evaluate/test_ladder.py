@@ -114,7 +114,8 @@ def test_ladder_runs_every_rung_on_the_same_episodes(setting: tuple[Any, list[An
 
 
 def test_ladder_table_and_figure(setting: tuple[Any, list[Any]]) -> None:
-    from sl3.evaluate.ladder_report import ladder_figure, ladder_table
+    from sl3.evaluate.ladder_plot import ladder_figure
+    from sl3.evaluate.tables import ladder_table
 
     env, demos = setting
     rungs = [Rung("gold", "expert", "expert"), Rung("gold", "expert", "pi_E"), Rung("pi_C", "pi_E", "pi_E")]

@@ -201,6 +201,10 @@ BARS_CAPTION = ("Bars: ours, whiskers their 95% intervals (Wilson; MOVER-Wilson 
                 "like-for-like). n under each type: subtask episodes.")
 CURVE_CAPTION = ("Offline subtask accuracy against the fraction of annotated training demonstrations: Avg "
                  "(per-type mean, 95% MOVER-Wilson band) and pooled (95% Wilson band).")
+LADDER_CAPTION = ("End-to-end success with each component of the agent replaced in turn by its oracle (gold plan, "
+                  "the expert's navigation end pose, the expert's interactions; dark: the rows with no oracle, the "
+                  "paper's end-to-end figures), and, for the failed episodes, what their first failing step failed at "
+                  "(docs/evaluation.md, the ladder).")
 SEGMENTS_CAPTION = ("Unannotated train demonstrations after {when}: the top row of each panel is (SL)^3's "
                     "segmentation and its generated labels, the row under it the gold segments with the human step "
                     "descriptions (never seen in training); segments of the same number share a colour. Beneath: "
@@ -217,6 +221,14 @@ def make_plots(out: Path, results: dict[str, dict[str, Any]], supervision: dict[
     p = _save(supervision_curve_figure(supervision), out / "supervision_curve.png")
     if p:
         figs.append(ReportFigure("Supervision curve", p, CURVE_CAPTION))
+    from sl3.evaluate.ladder_plot import ladder_figure
+
+    with_ladder = [(n, r["ladder"]) for n, r in results.items() if (r.get("ladder") or {}).get("rows")]
+    if with_ladder:
+        name, lad = with_ladder[0]
+        p = _save(ladder_figure(lad), out / "ladder.png")
+        if p:
+            figs.append(ReportFigure(f"The evaluation ladder, {name}", p, LADDER_CAPTION))
     sl3_runs = [d for n, d in run_dirs.items() if n.startswith("(SL)^3")]
     if sl3_runs:
         panels, when = segmentation_panels(sl3_runs[0], data)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sl3.evaluate import paper
-from sl3.evaluate.tables import COLUMNS, FULL_HEADER, avg_rate, counts_row, md_table, pct, subtask_row_full
+from sl3.evaluate.tables import COLUMNS, FULL_HEADER, avg_rate, counts_row, ladder_table, md_table, pct, subtask_row_full
 from sl3.policies import policy_class
 from sl3.train.checkpoint import RunState, read_metrics
 from sl3.train.config import TrainConfig
@@ -116,7 +116,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
             run_dir = train_variant(preset, v, out, data, seed, obs_cache, extra)
             run_dirs.setdefault(v.name, run_dir)
             key = v.key if seed == 0 else f"{v.key}-seed{seed}"
-            sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner")
+            sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner", "ladder")
             results.setdefault(v.name, []).append(evaluate_variant(run_dir, out, key, split, data, limit, sections))
             if policy_class(v.overrides.get("algorithm.policy", "sl3")).segments:
                 curves.setdefault(v.name, segmentation_curve(run_dir))
@@ -228,10 +228,26 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
     for name, res in first.items():
         p = res.get("plan", {})
         if "step" in p:
-            rows.append([name, pct(p["step"]), pct(p["plan"]), pct(p["skill_step"]), pct(p["skill_plan"])])
+            sub = p.get("against_subgoals", {})
+            rows.append([name, pct(p["step"]), pct(p["plan"]), pct(sub.get("interaction_step")),
+                         pct(sub.get("interaction_plan")), pct(sub.get("navigation_step"))])
     if rows:
         lines += [f"## Controller plan accuracy, {split}", "",
-                  md_table(["model", "exact step", "exact plan", "skill step", "skill plan"], rows), ""]
+                  "Exact: the text of the gold step (after the navigation abstraction). Against ALFRED's subgoals: "
+                  "an interaction step asks for the gold subgoal's type and object (sl3.evaluate.skills.step_matches); "
+                  "the plan's interaction steps all do, in order; a navigation step names the gold place (the first "
+                  "place is where the object happens to be, which the goal text cannot tell).", "",
+                  md_table(["model", "exact step", "exact plan", "interaction step", "interaction plan",
+                            "navigation step"], rows), ""]
+    for name, res in first.items():
+        lad = res.get("ladder") or {}
+        if lad.get("rows"):
+            lines += [f"## The evaluation ladder — {name}, end-to-end success (%), {split}", "",
+                      "Each row replaces components by their oracle (gold plan; expert navigation = the shortest path "
+                      "to the pose where the expert's own navigation segment ended; expert interactions = the "
+                      "expert's class-level actions). Rows with pi_C and pi_E only read nothing of the episode's "
+                      "plan, route or actions; the gold subgoals are read after each step only to name the first "
+                      "failing step (docs/evaluation.md).", "", ladder_table(lad), ""]
     rows = []
     for name, curve in curves.items():
         for c in curve:

@@ -100,9 +100,12 @@ def render_evaluation(r: dict[str, Any]) -> str:
     if "plan" in r:
         p = r["plan"]
         if "step" in p:
+            sub = p.get("against_subgoals", {})
             out += ["## Plan accuracy (controller, greedy)",
-                    md_table(["exact step", "exact plan", "skill step", "skill plan"],
-                             [[pct(p["step"]), pct(p["plan"]), pct(p["skill_step"]), pct(p["skill_plan"])]]), ""]
+                    md_table(["exact step", "exact plan", "skill step", "skill plan", "interaction step (subgoals)",
+                              "interaction plan (subgoals)"],
+                             [[pct(p["step"]), pct(p["plan"]), pct(p["skill_step"]), pct(p["skill_plan"]),
+                               pct(sub.get("interaction_step")), pct(sub.get("interaction_plan"))]]), ""]
         else:
             out += [f"## Plan accuracy: {p.get('note')}", ""]
     if "segmentation" in r:
@@ -120,4 +123,20 @@ def render_evaluation(r: dict[str, Any]) -> str:
             note = f" ({skipped} not scored: goal already met at the start)" if skipped else ""
             out += [f"## {title}: {pct(e['success_rate'])}{note}",
                     md_table(["task type", "success"], [[k, pct(v)] for k, v in e["by_task_type"].items()]), ""]
+    if "ladder" in r:
+        out += ["## The evaluation ladder (end-to-end success with oracles, first failure of each failed episode)",
+                ladder_table(r["ladder"]), ""]
     return "\n".join(out)
+
+
+def ladder_table(res: dict[str, Any]) -> str:
+    """Markdown: one row per rung, its success (95% interval, n) and its three commonest first failures."""
+    if "rows" not in res:
+        return res.get("note", "")
+    rows = []
+    for r in res["rows"]:
+        fails = sum(r["failure_reasons"].values())
+        top = ", ".join(f"{k} {v}" for k, v in list(r["failure_reasons"].items())[:3])
+        rows.append([r["controller"], r["navigation"], r["interactions"], pct(r["success_rate"]),
+                     f"{top}" + (f" (of {fails})" if fails else "")])
+    return md_table(["plan", "navigation", "interactions", "success", "first failure (count)"], rows)

@@ -1,4 +1,4 @@
-"""The evaluation ladder (sl3.evaluate.ladder) for people: a markdown table and a figure.
+"""The evaluation ladder (sl3.evaluate.ladder) as a figure (its table: sl3.evaluate.tables.ladder_table).
 
 The figure has one row per rung, learned components marked: on the left the success rate with its 95%
 interval, on the right what the failed episodes failed at first (the share of each reason), so the
@@ -11,7 +11,6 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from sl3.evaluate.tables import md_table, pct
 
 # colours by component, so controller / navigation / interaction failures read apart at a glance
 REASON_COLOURS = {
@@ -25,19 +24,6 @@ REASON_COLOURS = {
 
 def rung_label(row: dict[str, Any]) -> str:
     return f"{row['controller']} plan · {row['navigation']} nav · {row['interactions']} interact"
-
-
-def ladder_table(res: dict[str, Any]) -> str:
-    """Markdown: one row per rung, its success (95% interval, n) and its three commonest first failures."""
-    if "rows" not in res:
-        return res.get("note", "")
-    rows = []
-    for r in res["rows"]:
-        fails = sum(r["failure_reasons"].values())
-        top = ", ".join(f"{k} {v}" for k, v in list(r["failure_reasons"].items())[:3])
-        rows.append([r["controller"], r["navigation"], r["interactions"], pct(r["success_rate"]),
-                     f"{top}" + (f" (of {fails})" if fails else "")])
-    return md_table(["plan", "navigation", "interactions", "success", "first failure (count)"], rows)
 
 
 def ladder_figure(res: dict[str, Any]) -> Figure | None:
