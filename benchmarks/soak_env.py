@@ -1,6 +1,6 @@
 """Soak the registered gymnasium env ("sl3/ALFRED-v0") with random actions and random object references.
 
-usage: python benchmarks/soak_env.py [--steps 1000000] [--split valid_seen|train] [--seed 0] [--data DIR] [--json]
+usage: python benchmarks/soak_env.py [--steps 1000000] [--split valid_seen] [--seed 0] [--data DIR] [--json]
 
 Prints steps, exceptions, steps/s (and resets, refused actions, observations outside the space); exits 1
 when any step raised. The test suite runs 10^5 steps (tests/sim/test_soak.py); this is the longer soak, e.g.
@@ -22,7 +22,7 @@ from sl3.sim.soak import soak
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1_000_000)
-    ap.add_argument("--split", default="valid_seen", choices=["train", "valid_seen"])
+    ap.add_argument("--split", default="valid_seen", help="any split the data directory has")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--data", default=None)
     ap.add_argument("--json", action="store_true")

@@ -56,6 +56,19 @@ FLAGS: list[tuple[list[str], str, str, Callable[[Any], bool]]] = [
     (["reproduce"], "--seeds", "seeds", _int_at_least(1)),
     (["reproduce"], "--epochs", "epochs", _int_at_least(1)),
     (["models", "info"], "--backbone", "backbone", lambda v: v in ("tiny", "minilm") or v.startswith("hf:")),
+    (["sim", "replay", "--split", "valid_seen"], "--limit", "limit", _int_at_least(1)),
+    (["sim", "replay", "--split", "valid_seen"], "--workers", "workers", _int_at_least(1)),
+    (["sim", "render", "--split", "valid_seen", "--out", "x.png"], "--index", "index", _int_at_least(0)),
+    (["sim", "render", "--split", "valid_seen", "--out", "x.png"], "--step", "step", _int_at_least(0)),
+    (["segment"], "--limit", "limit", _int_at_least(1)),
+    (["segment"], "--states", "states", _int_at_least(2)),
+    (["segment"], "--min-segment", "min_segment", _int_at_least(1)),
+    (["segment"], "--self-transition", "self_transition", _in(0.0, 1.0, high_open=True)),
+    (["segment"], "--seed", "seed", _int_at_least(0)),
+    (["data", "stats"], "--limit", "limit", _int_at_least(1)),
+    (["data", "split", "--out", "m.json"], "--fraction", "fraction", _in(0.01, 1.0)),
+    (["data", "split", "--out", "m.json"], "--dev-fraction", "dev_fraction", _in(0.0, 1.0, high_open=True)),
+    (["data", "split", "--out", "m.json"], "--seed", "seed", _int_at_least(0)),
 ]
 
 
@@ -121,6 +134,23 @@ def test_other_evaluate_inputs(tiny_run: Path, text: str) -> None:
     rc, _, err = run_cli(argv)
     assert rc == 2
     assert_clean(rc, err, argv)
+
+
+@pytest.mark.parametrize("argv", [
+    ["segment", "--method", "hmm", "--split", "train", "--out", "OUT", "--states", "3"],
+    ["sim", "replay", "--split", "valid_seen", "--out", "FILE"],
+    ["sim", "render", "--split", "valid_seen", "--out", "DIR"],
+    ["segment", "score", "DIR"],
+    ["data", "split", "--out", "DIR"],
+])
+def test_paths_and_hmm_sizes(tmp_path: Path, argv: list[str]) -> None:
+    (tmp_path / "file").write_text("x")
+    subs = {"OUT": str(tmp_path / "o.jsonl"), "FILE": str(tmp_path / "file"), "DIR": str(tmp_path)}
+    argv = [subs.get(a, a) for a in argv]
+    rc, _, err = run_cli(argv)
+    assert rc == 2, err
+    assert_clean(rc, err, argv, only_line=True)
+    assert (tmp_path / "file").read_text() == "x" and not (tmp_path / "o.jsonl").exists()
 
 
 def test_zz_report_counts(capsys: pytest.CaptureFixture[str]) -> None:

@@ -73,8 +73,8 @@ def test_seeded_reset_draws_episodes_of_the_split() -> None:
                 {"index": 0, "expert_steps": 10**6}):
         with pytest.raises(UsageError):
             env.reset(options=bad)
-    with pytest.raises(UsageError, match="held out"):
-        gymnasium.make("sl3/ALFRED-v0", split="valid_unseen", data_dir=data_dir())
+    with pytest.raises(UsageError, match="not found"):
+        gymnasium.make("sl3/ALFRED-v0", split="valid_unsen", data_dir=data_dir())
     with pytest.raises(UsageError):
         AlfredEnv(data_dir(), max_steps=0)
 

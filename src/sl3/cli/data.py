@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sl3.cli.common import add_data_arg
+from sl3.cli.common import add_data_arg, float_in, nonnegative_int, out_dir, out_file, positive_int
 from sl3.errors import UsageError
 
 
@@ -18,7 +18,7 @@ def add_data_args(p: argparse.ArgumentParser, split: bool = True, default_split:
     if split:
         p.add_argument("--split", default=default_split, help=f"split to read (default: {default_split})")
     p.add_argument("--strict", action="store_true", help="stop (exit 2) at the first bad record instead of skipping it")
-    p.add_argument("--limit", type=int, default=None, metavar="N", help="read only the first N trajectories")
+    p.add_argument("--limit", type=positive_int, default=None, metavar="N", help="read only the first N >= 1 trajectories")
 
 
 def register(sub: Any) -> None:
@@ -33,7 +33,7 @@ def register(sub: Any) -> None:
 
     cv = dsub.add_parser("convert", help="write the compact form from ALFRED's official json_2.1.0 tree")
     cv.add_argument("official_dir", metavar="OFFICIAL_DIR")
-    cv.add_argument("out_dir", metavar="OUT_DIR")
+    cv.add_argument("out_dir", metavar="OUT_DIR", type=out_dir)
     cv.add_argument("--splits", nargs="*", default=None, help="splits to convert (default: all found)")
     cv.add_argument("--layouts-from", default=None, metavar="DIR",
                     help="copy layouts/ and constants.json from DIR beside the converted splits")
@@ -42,10 +42,11 @@ def register(sub: Any) -> None:
 
     sp = dsub.add_parser("split", help="write a seeded annotated/unannotated/dev manifest of train")
     add_data_args(sp)
-    sp.add_argument("--fraction", type=float, default=0.1, help="annotated fraction (0.01 .. 1.0)")
-    sp.add_argument("--dev-fraction", type=float, default=0.1, help="fraction of floor plans held out as dev")
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--out", required=True, metavar="PATH", help="manifest JSON to write")
+    sp.add_argument("--fraction", type=float_in(0.01, 1.0), default=0.1, help="annotated fraction (0.01 .. 1.0)")
+    sp.add_argument("--dev-fraction", type=float_in(0.0, 1.0, high_open=True), default=0.1,
+                    help="fraction of floor plans held out as dev, in [0, 1)")
+    sp.add_argument("--seed", type=nonnegative_int, default=0)
+    sp.add_argument("--out", required=True, metavar="PATH", type=out_file, help="manifest JSON to write")
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=_split)
 

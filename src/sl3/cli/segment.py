@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sl3.cli.common import add_data_arg
+from sl3.cli.common import add_data_arg, existing_file, float_in, int_at_least, nonnegative_int, out_file, positive_int
 from sl3.errors import DataError, UsageError
 
 
@@ -27,7 +27,7 @@ def _data_args(p: argparse.ArgumentParser, default_split: str | None = "train") 
     add_data_arg(p)
     p.add_argument("--split", default=default_split, metavar="NAME",
                    help=f"split to read (default: {default_split})" if default_split else "split to read")
-    p.add_argument("--limit", type=int, default=None, metavar="N", help="read only the first N trajectories")
+    p.add_argument("--limit", type=positive_int, default=None, metavar="N", help="read only the first N >= 1 trajectories")
 
 
 def register(sub: Any) -> None:
@@ -38,18 +38,18 @@ def register(sub: Any) -> None:
     )
     _data_args(seg, default_split=None)
     seg.add_argument("--method", choices=("hmm", "gold", "dp"), help="how to segment")
-    seg.add_argument("--out", metavar="FILE.jsonl", help="segmentations file to write")
+    seg.add_argument("--out", metavar="FILE.jsonl", type=out_file, help="segmentations file to write")
     seg.add_argument("--run", metavar="RUN", help="trained run directory (method dp)")
     seg.add_argument("--fit-split", metavar="NAME", default=None,
                      help="hmm: split whose action sequences fit the HMM (default: the segmented split)")
-    seg.add_argument("--seed", type=int, default=0, help="hmm: random seed of Baum-Welch")
-    seg.add_argument("--states", type=int, default=None, help="hmm: number of hidden states")
+    seg.add_argument("--seed", type=nonnegative_int, default=0, help="hmm: random seed of Baum-Welch")
+    seg.add_argument("--states", type=int_at_least(2), default=None, help="hmm: number of hidden states (>= 2)")
     seg.add_argument("--symbols", choices=("action", "coarse", "navint"), default=None, help="hmm: emission symbols")
     seg.add_argument("--boundaries", choices=("state", "kind"), default=None, help="hmm: boundary rule")
-    seg.add_argument("--min-segment", type=int, default=None, help="hmm: merge segments shorter than this")
-    seg.add_argument("--self-transition", type=float, default=None,
-                     help="hmm: diagonal of the initial transition matrix")
-    seg.add_argument("--sticky", type=float, default=None,
+    seg.add_argument("--min-segment", type=positive_int, default=None, help="hmm: merge segments shorter than this")
+    seg.add_argument("--self-transition", type=float_in(0.0, 1.0, high_open=True), default=None,
+                     help="hmm: diagonal of the initial transition matrix, in [0, 1)")
+    seg.add_argument("--sticky", type=float_in(0.0, 1e9), default=None,
                      help="hmm: Dirichlet pseudo-counts added to the transition prior's diagonal")
     seg.add_argument("--no-split-interactions", dest="split_interactions", action="store_false", default=None,
                      help="hmm (kind rule): no boundaries at state changes inside interaction stretches")
@@ -61,13 +61,13 @@ def register(sub: Any) -> None:
     ssub.required = False
 
     show = ssub.add_parser("show", help="print one demonstration's segments with their actions and labels")
-    show.add_argument("file", metavar="FILE")
-    show.add_argument("--index", type=int, required=True, metavar="N", help="0-based record index in FILE")
+    show.add_argument("file", metavar="FILE", type=existing_file)
+    show.add_argument("--index", type=nonnegative_int, required=True, metavar="N", help="0-based record index in FILE")
     _data_args(show)
     show.set_defaults(func=_show)
 
     score = ssub.add_parser("score", help="metrics of a segmentations file against the gold segmentation")
-    score.add_argument("file", metavar="FILE")
+    score.add_argument("file", metavar="FILE", type=existing_file)
     _data_args(score)
     score.add_argument("--json", action="store_true", help="print one JSON object")
     score.set_defaults(func=_score)
@@ -97,7 +97,11 @@ def _hmm_config(args: argparse.Namespace):
                       ("sticky", "sticky"), ("split_interactions", "split_interactions")):
         if getattr(args, name) is not None:
             changes[key] = getattr(args, name)
-    return dataclasses.replace(cfg, **changes)
+    cfg = dataclasses.replace(cfg, **changes)
+    if cfg.interaction_states is not None and cfg.n_states <= cfg.interaction_states:
+        raise UsageError(f"--states {cfg.n_states}: the HMM keeps {cfg.interaction_states} interaction states, so "
+                         f"it needs at least {cfg.interaction_states + 1} (or --paper)")
+    return cfg
 
 
 def _segment(args: argparse.Namespace) -> int:
@@ -109,6 +113,8 @@ def _segment(args: argparse.Namespace) -> int:
         raise UsageError(f"sl3 segment needs {' '.join(missing)} (or a subverb: show, score)")
     if args.method == "dp":
         _dp_loader(args.run)  # a bad --run fails before any data is read
+    if args.method == "hmm":
+        _hmm_config(args)  # and so do HMM sizes that do not fit together
     trajectories, demos = _load_demos(args.data, args.split, args.limit)
     segs: list[Segmentation] = []
     extra: dict[str, Any] = {}

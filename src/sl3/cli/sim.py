@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from sl3.cli.common import add_data_arg
+from sl3.cli.common import add_data_arg, nonnegative_int, out_dir, out_file, positive_int
 from sl3.errors import UsageError
 
 
@@ -20,20 +20,20 @@ def register_sim(subparsers: Any) -> None:
     r.add_argument("--split", required=True)
     add_data_arg(r)
     r.add_argument(
-        "--out", default=None, help="cache directory: writes OUT/SPLIT.npz (per-step observations)"
+        "--out", default=None, type=out_dir, help="cache directory: writes OUT/SPLIT.npz (per-step observations)"
     )
-    r.add_argument("--limit", type=int, default=None, help="replay only the first N trajectories")
-    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--limit", type=positive_int, default=None, help="replay only the first N >= 1 trajectories")
+    r.add_argument("--workers", type=positive_int, default=2, help="worker processes (>= 1, default 2)")
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.set_defaults(func=_replay)
 
     d = sub.add_parser("render", help="draw a state (PNG) or an expert episode (GIF) from above")
     d.add_argument("--split", required=True)
     add_data_arg(d)
-    d.add_argument("--index", type=int, default=0, help="trajectory index in the split")
-    d.add_argument("--step", type=int, default=0, help="draw the state after this many expert actions")
-    d.add_argument("--out", required=True, help="PNG file")
-    d.add_argument("--gif", default=None, help="also write the whole expert episode as an animated GIF")
+    d.add_argument("--index", type=nonnegative_int, default=0, help="trajectory index in the split (>= 0)")
+    d.add_argument("--step", type=nonnegative_int, default=0, help="draw the state after this many expert actions")
+    d.add_argument("--out", required=True, type=out_file, help="PNG file")
+    d.add_argument("--gif", default=None, type=out_file, help="also write the whole expert episode as an animated GIF")
     d.set_defaults(func=_render)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
