@@ -134,7 +134,7 @@ def test_swapped_model_directories(tiny_run: Path) -> None:
         shutil.move(m / "x", m / "executor")
         for argv in (_resume(run), ["evaluate", "--run", str(run), "--sections", "plan", "--limit", "1"]):
             rc, _, err = run_cli(argv)
-            assert rc == 2 and "holds a Executor, not a Controller" in err or "holds a Controller" in err, err
+            assert rc == 2 and "swapped model directories" in err, err
             assert_clean(rc, err, argv)
 
 

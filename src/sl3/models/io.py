@@ -104,8 +104,8 @@ def check_model_dir(directory: str | Path, expect: str | None = None) -> dict[st
     """Validate a saved model directory without building the model; returns its config.json."""
     meta = read_model_meta(directory)
     if expect is not None and meta["model"] != expect:
-        raise DataError(f"{Path(directory) / CONFIG_FILE}: holds a {meta['model']}, not a {expect} "
-                        f"(swapped model directories?); {FIX}")
+        raise DataError(f"{Path(directory) / CONFIG_FILE}: the saved model's class is {meta['model']!r}, expected "
+                        f"{expect!r} (swapped model directories?); {FIX}")
     check_files(directory, meta)
     return meta
 
