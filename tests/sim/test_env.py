@@ -16,6 +16,7 @@ from gymnasium.utils.env_checker import check_env
 import sl3.sim
 from sl3.errors import UsageError
 from sl3.sim import observation as ob
+from sl3.sim.bounds import UNKNOWN
 from sl3.sim.env import AlfredEnv
 from sl3.sim.soak import random_action
 from tests.sim.test_sim_support import by_type, data_dir
@@ -86,6 +87,8 @@ def test_raw_observations_lie_in_the_bounded_space() -> None:
     space = env.observation_space
     assert all(np.isfinite(space[k].low).all() and np.isfinite(space[k].high).all()
                for k in ("obs_feats", "state_feats"))
+    # every column has a bound derived from its meaning (a new feature needs its line in sl3.sim.bounds)
+    assert all((np.abs(space[k].high) < UNKNOWN).all() for k in ("obs_feats", "state_feats"))
     lo_o, hi_o = space["obs_feats"].low, space["obs_feats"].high
     lo_s, hi_s = space["state_feats"].low, space["state_feats"].high
     rng = np.random.default_rng(0)

@@ -6,8 +6,10 @@ Derived from the observation module's layout constants, column group by column g
   sin, cos of the bearing   in [-1, 1]
   bearing, elevation / ANGLE_SCALE   in [-HALF_FOV, HALF_FOV] / ANGLE_SCALE (the field of view)
   contents / 5              in [0, MAX_CONTENTS / 5]
+  far flag, distance / FAR_RANGE (objects out of view but ahead)   in [0, 1]
   horizon / HORIZON_SCALE   in [HORIZON_MIN, HORIZON_MAX] / HORIZON_SCALE
   sin, cos of the rotation  in [-1, 1]
+  free space ahead / left / right / behind   in [0, 1]
 A small slack covers float32 rounding and geometry's EPS. Columns this module does not know (a feature
 added to the observation later) get a wide finite bound, so the space stays valid; the env clips to the
 space as a last guard, and tests/sim/test_env.py checks the raw observations against these bounds.
@@ -48,6 +50,10 @@ def object_bounds(visibility_distance: float = VISIBILITY_DISTANCE) -> tuple[np.
     contents = f + len(ob.FLAG_NAMES)
     if contents < n:
         low[contents], high[contents] = 0.0, MAX_CONTENTS / 5.0
+    # the far columns: a flag, and the distance over FAR_RANGE of an object listed only within that range
+    for j, _name in enumerate(getattr(ob, "FAR_COLUMNS", ())):
+        if contents + 1 + j < n:
+            low[contents + 1 + j], high[contents + 1 + j] = 0.0, 1.0
     return _with_slack(low, high)
 
 
@@ -61,6 +67,9 @@ def state_bounds() -> tuple[np.ndarray, np.ndarray]:
     if flags < n:
         low[flags], high[flags] = HORIZON_MIN / ob.HORIZON_SCALE, HORIZON_MAX / ob.HORIZON_SCALE
     low[flags + 1 : flags + 3], high[flags + 1 : flags + 3] = -1.0, 1.0
+    free = flags + 3  # then one navigable flag per direction
+    k = len(getattr(ob, "FREE_DIRECTIONS", ()))
+    low[free : free + k], high[free : free + k] = 0.0, 1.0
     return _with_slack(low, high)
 
 
