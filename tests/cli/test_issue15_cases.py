@@ -151,3 +151,11 @@ def test_help_of_every_verb() -> None:
                  ["segment", "--help"], ["sim", "replay", "--help"]):
         rc, out, err = run_cli(argv)
         assert rc == 0 and "usage:" in out and not err, argv
+
+
+def test_a_run_from_an_older_observation_is_named(run: Path) -> None:
+    c = run / "models" / "executor" / "config.json"
+    meta = json.loads(c.read_text())
+    meta["config"]["obs_dim"] -= 2  # as a run trained before the observation gained its far columns
+    c.write_text(json.dumps(meta))
+    _fails(["plan", "go to the sink", "--run", str(run)], "executor/config.json", "width F=", "train the run again")

@@ -95,7 +95,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     bad = set(sections) - set(SECTIONS)
     if bad:
         raise UsageError(f"--sections: unknown {sorted(bad)}; choose from {', '.join(SECTIONS)}")
-    _check_run(args.run)
+    _check_run(args.run, args.data)
     res = evaluate_run(Path(args.run), args.split, args.data, args.limit, sections, args.all_annotations,
                        max_fails=args.max_fails, goto_rule=args.goto_rule, descriptions=args.descriptions)
     _write(args.out, res)
@@ -110,11 +110,14 @@ def _write(path: str | None, res: dict[str, Any]) -> None:
         atomic_write_text(path, json.dumps(res, indent=1))
 
 
-def _check_run(run: str) -> None:
+def _check_run(run: str, data: str | None = None) -> None:
     """The run directory's files are whole before any of them is used (sl3.train.run_files)."""
-    from sl3.train.run_files import check_run
+    from sl3.domain.registry import make as make_domain
+    from sl3.train.run_files import check_observation_widths, check_run
 
-    check_run(Path(run), logs=False)
+    cfg, _ = check_run(Path(run), logs=False)
+    # the domain as load_agent builds it: its observations must be as wide as those the run trained on
+    check_observation_widths(Path(run), make_domain(cfg.data.domain, data_dir=data).observation_spec)
 
 
 def _plan(args: argparse.Namespace) -> int:

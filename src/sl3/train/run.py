@@ -22,7 +22,7 @@ from sl3.train.config import TrainConfig
 from sl3.train.algorithms import ALGORITHMS, phases  # noqa: F401 - phases: part of this module's API
 from sl3.train.config_checks import require_device
 from sl3.train.distributed import World, barrier, init_world
-from sl3.train.run_files import check_run, is_finished, load_config
+from sl3.train.run_files import check_observation_widths, check_run, is_finished, load_config
 from sl3.train.setup import build_policy, prepare_data
 
 log = logging.getLogger(__name__)
@@ -60,6 +60,8 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
     domain = domain or run_domain(cfg)
     if domain.name != cfg.data.domain:
         raise UsageError(f"the config names domain {cfg.data.domain!r} but training was given {domain.name!r}")
+    if resume:  # a run from before the domain's observation changed cannot continue on the new one
+        check_observation_widths(run_dir, domain.observation_spec)
     if world.is_main:
         run_dir.mkdir(parents=True, exist_ok=True)
         cfg.save(cpath)

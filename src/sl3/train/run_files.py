@@ -146,6 +146,20 @@ def check_run(run_dir: Path | str, models: bool = True, logs: bool = True) -> tu
     return cfg, state
 
 
+def check_observation_widths(run_dir: Path | str, spec: Any) -> None:
+    """The run's executor was trained on observations as wide as the domain's now (`spec`: an
+    ObservationSpec): a run from before the observation changed is named, not fed tensors it cannot take."""
+    path = Path(run_dir) / "models" / "executor" / "config.json"
+    if not path.is_file():
+        return
+    cfg = json.loads(path.read_text(encoding="utf-8")).get("config", {})  # validated by check_run already
+    have = (cfg.get("obs_dim"), cfg.get("state_dim"))
+    if have != (spec.obs_dim, spec.state_dim):
+        raise DataError(f"{path}: the executor was trained on observations of width F={have[0]}, S={have[1]}; "
+                        f"the domain's are F={spec.obs_dim}, S={spec.state_dim} now (the observation changed "
+                        "since): train the run again")
+
+
 def is_finished(run_dir: Path, cfg: TrainConfig, state: RunState) -> bool:
     """Every phase done and every model of the policy saved: nothing left for --resume to do."""
     names = policy_class(cfg.algorithm.policy).model_names
