@@ -31,6 +31,9 @@ def register(sub: Any) -> None:
                     help="what pi_E executes in the offline and online subtask protocols: pi_C's step teacher-forced "
                          "on the gold plan prefix (default, the paper's) or the human step (gold), to separate "
                          "controller from executor errors")
+    ev.add_argument("--no-grounding", dest="grounded", action="store_false",
+                    help="online, let pi_E take its raw argmax action, even on objects out of view (the ablation of "
+                         "sl3.sim.grounding; default: only actions on what it can point at)")
     ev.add_argument("--out", metavar="PATH", type=out_file, help="also write the JSON result here (a file)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_evaluate)
@@ -97,7 +100,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         raise UsageError(f"--sections: unknown {sorted(bad)}; choose from {', '.join(SECTIONS)}")
     _check_run(args.run, args.data)
     res = evaluate_run(Path(args.run), args.split, args.data, args.limit, sections, args.all_annotations,
-                       max_fails=args.max_fails, goto_rule=args.goto_rule, descriptions=args.descriptions)
+                       max_fails=args.max_fails, goto_rule=args.goto_rule, descriptions=args.descriptions,
+                       grounded=args.grounded)
     _write(args.out, res)
     emit(res, args.json, render_evaluation)
     return 0

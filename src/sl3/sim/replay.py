@@ -17,6 +17,8 @@ its T actions in compact form (see sl3.sim.observation.observe_compact):
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 import multiprocessing as mp
 import sys
 import time
@@ -254,7 +256,8 @@ class ObservationCache(Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]):
             self._obj_off = z["obj_offsets"]
             self._cls = z["obj_cls"]
             self._rows = z["obj_rows"]
-        except (OSError, KeyError, ValueError) as exc:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            # a truncated or overwritten .npz fails inside zipfile / zlib, not with an OSError
             raise DataError(f"{self.path}: not an sl3 observation cache ({exc})") from None
         if (
             self.meta.get("object_features") != ob.OBJECT_FEATURES
