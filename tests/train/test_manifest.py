@@ -46,3 +46,21 @@ def test_manifest_fraction(demos, fraction: float) -> None:
 def test_manifest_bad_fraction(demos) -> None:
     with pytest.raises(UsageError):
         make_manifest(demos, 0.0)
+
+
+def test_seen_dev_split_holds_out_whole_episodes_from_every_group() -> None:
+    from types import SimpleNamespace
+
+    from sl3.train.manifest import Manifest, make_manifest
+
+    demos = [SimpleNamespace(demo_id=f"g{g}e{e}:{a}", episode_id=f"g{g}e{e}", group=f"g{g}")
+             for g in range(5) for e in range(20) for a in range(3)]
+    m = make_manifest(demos, 0.1, seed=3, dev_fraction=0.1, dev_split="seen")
+    dev_eps = {i.split(":")[0] for i in m.dev}
+    train_eps = {i.split(":")[0] for i in m.annotated + m.unannotated}
+    assert len(dev_eps) == 10 and not dev_eps & train_eps  # 10% of 100 episodes, none on both sides
+    assert len(m.dev) == 30  # every annotation of a dev episode goes with it
+    assert {e[:2] for e in dev_eps} <= {e[:2] for e in train_eps}  # their floor plans are seen in training
+    assert m.dev_groups == () and Manifest.from_json(m.to_json()) == m
+    unseen = make_manifest(demos, 0.1, seed=3, dev_fraction=0.2)
+    assert unseen.dev_split == "unseen" and not {i[:2] for i in unseen.dev} & {i[:2] for i in unseen.annotated}

@@ -91,6 +91,9 @@ class DataConfig:
     dir: str | None = None  # data directory (None: --data / $SL3_DATA / default)
     fraction: float | None = None  # annotated fraction; None: the policy's (0.1; 1.0 for the baselines, as the paper)
     dev_fraction: float = 0.1  # fraction of groups (ALFRED: floor plans) held out of train for early stopping
+    # "unseen": the dev fraction is of groups (dev floor plans unseen in training); "seen": of episodes from
+    # every group (docs/training.md, "Early stopping on which split")
+    dev_split: str = "unseen"
     max_demos: int | None = 2000  # subset of train demonstrations (whole episodes), None = all
 
 
@@ -119,6 +122,8 @@ class TrainConfig:
             raise UsageError(f"--iterations must be >= 1, got {a.iterations}")
         if not (m.backbone in ("tiny", "minilm") or m.backbone.startswith("hf:")):
             raise UsageError(f"--backbone {m.backbone!r}: expected tiny, minilm or hf:PATH")
+        if d.dev_split not in ("unseen", "seen"):
+            raise UsageError(f"data.dev_split {d.dev_split!r}: expected unseen or seen")
         if m.action_mode is not None and m.action_mode not in ACTION_MODES:
             raise UsageError(f"model.action_mode {m.action_mode!r}: expected compact or text")
         if d.max_demos is not None and d.max_demos < 10:

@@ -20,9 +20,11 @@ from sl3.io import atomic_write_text
 class Manifest:
     """A reproducible split of train demonstrations (ids only).
 
-    dev: demonstrations of a seeded set of groups (`Demonstration.group`; ALFRED: floor plans) held out of
-    training (an unseen-scene dev split, used for early stopping and model selection). Of the rest, `fraction` keep their step descriptions
-    (annotated); the others keep only their goal text (unannotated).
+    dev: demonstrations held out of training for early stopping and model selection: with dev_split
+    "unseen" (the default) those of a seeded set of groups (`Demonstration.group`; ALFRED: floor plans), so
+    dev scenes are unseen in training; with "seen" those of a seeded set of whole episodes drawn from every
+    group, so dev scenes are also in training, as valid_seen's are. Of the rest, `fraction` keep their step
+    descriptions (annotated); the others keep only their goal text (unannotated).
     """
 
     seed: int
@@ -33,6 +35,7 @@ class Manifest:
     unannotated: tuple[str, ...]
     dev: tuple[str, ...]
     source_digest: str  # hash of all demo ids the manifest was made from
+    dev_split: str = "unseen"  # "unseen": dev groups held out whole; "seen": dev episodes from every group
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -44,6 +47,7 @@ class Manifest:
             "unannotated": list(self.unannotated),
             "dev": list(self.dev),
             "source_digest": self.source_digest,
+            "dev_split": self.dev_split,
         }
 
     @classmethod
@@ -58,6 +62,7 @@ class Manifest:
             unannotated=tuple(d["unannotated"]),
             dev=tuple(d["dev"]),
             source_digest=str(d["source_digest"]),
+            dev_split=str(d.get("dev_split", "unseen")),  # manifests before the option held groups out
         )
 
     def save(self, path: Path | str) -> None:
@@ -79,27 +84,36 @@ def _digest(ids: Iterable[str]) -> str:
     return h.hexdigest()[:16]
 
 
-def make_manifest(
-    demos: Sequence[Demonstration], fraction: float, seed: int = 0, dev_fraction: float = 0.1
-) -> Manifest:
-    """Seeded split: dev groups first (ALFRED: floor plans, so dev scenes are unseen in training), then the
-    annotated fraction of the remaining demonstrations.
+DEV_SPLITS = ("unseen", "seen")
 
-    fraction in [0.01, 1.0]; at least one annotated demonstration is always kept.
+
+def make_manifest(
+    demos: Sequence[Demonstration], fraction: float, seed: int = 0, dev_fraction: float = 0.1,
+    dev_split: str = "unseen",
+) -> Manifest:
+    """Seeded split: the dev demonstrations first, then the annotated fraction of the remaining ones.
+
+    dev_split "unseen": dev_fraction of the groups (ALFRED: floor plans, so dev scenes are unseen in training);
+    "seen": dev_fraction of the episodes, whole (all annotations of one trajectory together, so no trajectory
+    is on both sides), from every group. fraction in [0.01, 1.0]; at least one annotated demonstration is
+    always kept.
     """
+    if dev_split not in DEV_SPLITS:
+        raise UsageError(f"dev split must be one of {', '.join(DEV_SPLITS)}, got {dev_split!r}")
     if not 0.01 <= fraction <= 1.0:
         raise UsageError(f"annotated fraction must be in [0.01, 1.0], got {fraction}")
     if not 0.0 <= dev_fraction < 1.0:
         raise UsageError(f"dev fraction must be in [0, 1), got {dev_fraction}")
     rng = random.Random(seed)
-    plans = sorted({d.group for d in demos}, key=lambda p: (len(p), p))
-    n_dev = round(dev_fraction * len(plans))
-    if dev_fraction > 0 and len(plans) > 1:
-        n_dev = max(1, min(n_dev, len(plans) - 1))
-    dev_plans = tuple(sorted(rng.sample(plans, n_dev)))
-    dev_set = set(dev_plans)
-    dev = [d.demo_id for d in demos if d.group in dev_set]
-    rest = [d.demo_id for d in demos if d.group not in dev_set]
+    unit = (lambda d: d.group) if dev_split == "unseen" else (lambda d: d.episode_id)
+    units = sorted({unit(d) for d in demos}, key=lambda p: (len(p), p))
+    n_dev = round(dev_fraction * len(units))
+    if dev_fraction > 0 and len(units) > 1:
+        n_dev = max(1, min(n_dev, len(units) - 1))
+    dev_units = set(rng.sample(units, n_dev))
+    dev = [d.demo_id for d in demos if unit(d) in dev_units]
+    rest = [d.demo_id for d in demos if unit(d) not in dev_units]
+    dev_plans = tuple(sorted(dev_units)) if dev_split == "unseen" else ()
     order = sorted(rest)
     rng.shuffle(order)
     n_ann = max(1, round(fraction * len(order))) if order else 0
@@ -114,6 +128,7 @@ def make_manifest(
         unannotated=unannotated,
         dev=tuple(sorted(dev)),
         source_digest=_digest(d.demo_id for d in demos),
+        dev_split=dev_split,
     )
 
 

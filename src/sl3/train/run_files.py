@@ -83,6 +83,8 @@ def manifest_problem(d: Any, cfg: TrainConfig) -> str | None:
         v = d[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0 <= v <= 1:
             return f'"{k}" must be a number in [0, 1], got {v!r}'
+    if d.get("dev_split", "unseen") != cfg.data.dev_split:
+        return f'made with dev_split {d.get("dev_split", "unseen")!r}; the config says {cfg.data.dev_split!r}'
     if (d["seed"], d["fraction"], d["dev_fraction"]) != (cfg.seed, cfg.data.fraction, cfg.data.dev_fraction):
         return (f"made with seed {d['seed']}, fraction {d['fraction']}, dev_fraction {d['dev_fraction']}; the "
                 f"config says {cfg.seed}, {cfg.data.fraction}, {cfg.data.dev_fraction} (a manifest of another run?)")

@@ -61,7 +61,7 @@ def prepare_data(cfg: TrainConfig, run_dir: Path, domain: Domain, obs_cache: Pat
     demos = subset_demos(domain.demonstrations("train"), cfg.data.max_demos, cfg.seed)
     mpath = run_dir / "manifest.json"
     if world.is_main and not mpath.exists():
-        make_manifest(demos, cfg.data.fraction, cfg.seed, cfg.data.dev_fraction).save(mpath)
+        make_manifest(demos, cfg.data.fraction, cfg.seed, cfg.data.dev_fraction, cfg.data.dev_split).save(mpath)
     barrier(world)
     manifest = Manifest.load(mpath)
     check_manifest(manifest, demos)
