@@ -124,7 +124,7 @@ class AlfredDomain:
         """The simulator as a gymnasium env (`sl3.sim.env.AlfredEnv`, id "sl3/ALFRED-v0")."""
         from sl3.sim.env import AlfredEnv
 
-        return AlfredEnv(self.data_dir, max_steps=max_steps)
+        return AlfredEnv(self.data_dir, max_steps=max_steps, split=None)  # episodes are given at reset
 
     def subtask_satisfied(self, env: Any, demo: Demonstration, k: int, goto_rule: str = "alfred") -> bool:
         """ALFRED's subgoal test for subgoal k; GotoLocation by ALFRED's own rule (the next subgoal's object

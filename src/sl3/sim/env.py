@@ -66,9 +66,11 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         scenes: SceneLibrary | None = None,
         max_steps: int = 1000,
         render_mode: str | None = None,
-        split: str = "valid_seen",
+        split: str | None = "valid_seen",
     ) -> None:
-        if not isinstance(split, str) or not split:
+        # split None: an env whose episodes are always given (options={"trajectory": ...}), as the evaluation
+        # of any split does, so a data directory need not hold the default split
+        if split is not None and (not isinstance(split, str) or not split):
             raise UsageError(f"split must be a split name such as 'valid_seen', got {split!r}")
         if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
             raise UsageError(f"max_steps must be an integer >= 1, got {max_steps!r}")
@@ -76,7 +78,8 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
             raise UsageError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
         self.data_dir = resolve_data_dir(data_dir) if scenes is None else scenes.data_dir
         self.scenes = scenes if scenes is not None else _library(self.data_dir)
-        require_split(self.data_dir, split)  # any split the data directory has; one line naming them if not
+        if split is not None:
+            require_split(self.data_dir, split)  # any split the data directory has; one line naming them if not
         self.split = split
         self.max_steps = max_steps
         self.render_mode = render_mode
@@ -112,6 +115,8 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
     @property
     def episodes(self) -> tuple[Trajectory, ...]:
         """The split's trajectories (read on first use, shared by the envs of one data directory)."""
+        if self.split is None:
+            raise UsageError('this env was made without a split: reset it with options={"trajectory": ...}')
         return _episodes(self.data_dir, self.split)
 
     def _choose(self, options: dict[str, Any]) -> tuple[Trajectory, int | None]:
