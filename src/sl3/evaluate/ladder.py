@@ -89,7 +89,7 @@ class _Run:
         self.rung, self.agent, self.env, self.traj, self.goal = rung, agent, env, traj, goal
         self.gold_plan = tuple(gold_plan or ())
         self.max_steps, self.max_subtask_steps, self.max_fails = max_steps, max_subtask_steps, max_fails
-        self.subgoals = [s for s in traj.subgoals]
+        self.subgoals = list(traj.subgoals)
         self.ep = Episode(traj.task_id, traj.task_type, False)
         self.cursor = 0  # gold subgoals matched so far
         self.pending: str | None = None

@@ -28,12 +28,14 @@ The paper's executor embeds ResNet features of the frame (§4); ours is this sym
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sl3.alfred.constants import HALF_FOV, HEADINGS, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, OBJECT_CLASSES, VISIBILITY_DISTANCE
+from sl3.alfred.constants import HALF_FOV, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, OBJECT_CLASSES, VISIBILITY_DISTANCE
 from sl3.alfred.language import class_words
+from sl3.sim.rules import navigation_failure
 
 if TYPE_CHECKING:
     from sl3.sim.world import World
@@ -94,12 +96,11 @@ def far_order(world: World, listed: int) -> list[int]:
 
 
 def free_space(world: World) -> list[float]:
-    """1.0 where the cell 0.25 m away in each of FREE_DIRECTIONS (relative to the heading) is navigable."""
-    out = []
-    for turn in _TURNS:
-        dx, dz = HEADINGS[(world.pose.rotation + turn) % 360]  # one grid cell along that direction
-        out.append(float((world.pose.ix + dx, world.pose.iz + dz) in world.scene.navigable))
-    return out
+    """1.0 where MoveAhead would succeed after turning to each of FREE_DIRECTIONS (relative to the heading):
+    the navigation rule itself (sl3.sim.rules.navigation_failure), so the feature cannot drift from it."""
+    p, nav = world.pose, world.scene.navigable
+    return [float(navigation_failure("MoveAhead", replace(p, rotation=(p.rotation + t) % 360), nav) == "")
+            for t in _TURNS]
 
 
 COMPACT_OBJECT = len(GEOMETRY) + len(FLAG_NAMES) + 1 + len(FAR_COLUMNS)  # object row without the one-hot class
