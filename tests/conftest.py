@@ -58,15 +58,25 @@ def write_split(tmp: Path, split: str, objs_or_lines: list, data_dir: Path | Non
     return tmp
 
 
-@pytest.fixture(scope="session")
-def tiny_data(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """train (first 30 trajectories) and valid_seen (first 10) in a temporary directory; never in the repo."""
+def data_subset(data_dir: Path, out: Path, counts: dict[str, int], link: tuple[str, ...] = (),
+                copy: tuple[str, ...] = ()) -> Path:
+    """The first counts[split] trajectories of each split of `data_dir` in `out` (never in the repo), with the
+    named files or folders linked to the real ones or copied."""
     import shutil
 
-    out = tmp_path_factory.mktemp("alfred_tiny")
-    for split, n in (("train", 30), ("valid_seen", 10)):
+    for split, n in counts.items():
         with gzip.open(data_dir / f"{split}.jsonl.gz", "rt") as f, gzip.open(out / f"{split}.jsonl.gz", "wt") as g:
             for _, line in zip(range(n), f):
                 g.write(line)
-    shutil.copy(data_dir / "constants.json", out / "constants.json")
+    for name in link:
+        (out / name).symlink_to(data_dir / name)
+    for name in copy:
+        shutil.copy(data_dir / name, out / name)
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_data(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """train (first 30 trajectories) and valid_seen (first 10) in a temporary directory; never in the repo."""
+    return data_subset(data_dir, tmp_path_factory.mktemp("alfred_tiny"), {"train": 30, "valid_seen": 10},
+                       copy=("constants.json",))

@@ -4,25 +4,19 @@ iteration of one epoch (a few seconds), with its observation cache inside the ru
 
 from __future__ import annotations
 
-import gzip
 from pathlib import Path
 
 import pytest
 
 from tests.cli.support import run_cli
+from tests.conftest import data_subset
 
 
 @pytest.fixture(scope="session")
 def small_data(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The first 40 train and 10 valid_seen trajectories, with links to the real layouts and constants."""
-    out = tmp_path_factory.mktemp("alfred_small")
-    for split, n in (("train", 40), ("valid_seen", 10)):
-        with gzip.open(data_dir / f"{split}.jsonl.gz", "rt") as f, gzip.open(out / f"{split}.jsonl.gz", "wt") as g:
-            for _, line in zip(range(n), f):
-                g.write(line)
-    for name in ("layouts", "constants.json"):
-        (out / name).symlink_to(data_dir / name)
-    return out
+    return data_subset(data_dir, tmp_path_factory.mktemp("alfred_small"), {"train": 40, "valid_seen": 10},
+                       link=("layouts", "constants.json"))
 
 
 @pytest.fixture(scope="session")
