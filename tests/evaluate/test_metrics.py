@@ -7,7 +7,7 @@ import pytest
 from sl3.alfred.language import ActionSpec
 from sl3.evaluate.metrics import Rate, plan_accuracy, subtask_match, summarise_by_type
 from sl3.evaluate.ood import well_formed
-from sl3.evaluate.skills import Skill, parse_skill
+from sl3.alfred.skills import Skill, parse_skill
 
 
 def test_plan_accuracy_perfect_and_useless() -> None:

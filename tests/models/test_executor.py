@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 import torch
 
@@ -172,10 +174,10 @@ def test_score_chunks_respect_the_token_budget():
     from sl3.models.executor.scoring import plan_chunks
 
     jobs = [(k, j) for k in range(4) for j in range(2)]
-    lens = {0: 5, 1: 4, 2: 3, 3: 1}
+    lens = {(k, j): {0: 5, 1: 4, 2: 3, 3: 1}[k] for k, j in jobs}
     chunks = plan_chunks(jobs, lens, max_tokens=9)
     assert [job for c in chunks for job in c] == jobs  # every job once, in order
-    assert all(len(c) == 1 or len(c) * max(lens[k] for k, _ in c) <= 9 for c in chunks)
+    assert all(len(c) == 1 or len(c) * max(lens[job] for job in c) <= 9 for c in chunks)
     assert plan_chunks(jobs[:1], lens, max_tokens=1) == [jobs[:1]]  # an oversized window still gets its chunk
 
 
@@ -200,3 +202,44 @@ def test_allowed_filter_rules_actions_out_of_compact_decoding(t5_dir):
     ok = [ex.codec.stop_id] + [i + ex.codec.vocab.N_SPECIAL for i, s in enumerate(ex.codec.vocab.specs) if only_nav(s)]
     best = max(ok, key=lambda i: float(free.log_probs[i]))
     assert out.tokens == (best,)
+
+
+def _alignment_segments(n: int, m: int, max_len: int) -> set[tuple[int, int, int]]:
+    """Brute force: every (start k, length - 1, description j) that some monotonic alignment of n actions to
+    m descriptions, each segment 1..max_len actions, uses."""
+    used: set[tuple[int, int, int]] = set()
+    for cuts in itertools.combinations(range(1, n), m - 1):
+        bounds = (0, *cuts, n)
+        spans = [(bounds[j], bounds[j + 1]) for j in range(m)]
+        if all(b - a <= max_len for a, b in spans):
+            used.update((a, b - a - 1, j) for j, (a, b) in enumerate(spans))
+    return used
+
+
+@pytest.mark.parametrize(("n", "m", "big_l"), [(7, 3, 3), (6, 1, 6), (8, 4, 2), (9, 2, 5), (4, 4, 2)])
+def test_feasible_jobs_cover_exactly_what_alignments_use(n, m, big_l):
+    from sl3.models.executor.scoring import feasible_jobs
+
+    used = _alignment_segments(n, m, big_l)
+    jobs = feasible_jobs(n, m, big_l)
+    assert {(k, j) for k, _, j in used} == set(jobs)
+    for (k, j), w in jobs.items():  # the window reaches the longest used segment and no further
+        assert w == max(l_ + 1 for kk, l_, jj in used if (kk, jj) == (k, j))
+
+
+def test_feasible_only_scores_equal_the_full_scores_where_an_alignment_can_use_them(t5_dir):
+    from sl3.segment.dp import max_alignment
+
+    ex = _executor("compact", "tiny", t5_dir)
+    n, big_l = 7, 4  # two descriptions: 7 actions cut as 3+4 or 4+3 only
+    acts = random_actions(n, 3)
+    obs = synthetic_obs(n + 1, 4)
+    full = ex.score_segments(DESCS, acts, obs, max_len=big_l)
+    pruned = ex.score_segments(DESCS, acts, obs, max_len=big_l, feasible_only=True)
+    used = _alignment_segments(n, len(DESCS), big_l)
+    for k, l_, j in used:
+        assert abs(float(pruned[k, l_, j]) - float(full[k, l_, j])) < 1e-5
+    a = max_alignment(full[None], [n], [len(DESCS)], max_len=big_l)
+    b = max_alignment(pruned[None], [n], [len(DESCS)], max_len=big_l)
+    assert a.boundaries(0) == b.boundaries(0)
+    assert abs(float(a.score[0]) - float(b.score[0])) < 1e-5

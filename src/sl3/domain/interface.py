@@ -29,6 +29,9 @@ class Domain(Protocol):
     - ``observations(demos, cache)``: the per-step observations of those demonstrations' episodes, built
       once and cached at ``cache`` (a file the domain owns; it must rebuild a cache it cannot trust);
     - ``settings()``: the JSON-able arguments that rebuild this domain with `sl3.domain.registry.make`.
+
+    Optional: ``skill_of(text)``, a hashable skill a step description asks for (ALFRED: subgoal type and
+    object class) or None, with which training reports how often q's labels name the right skill.
     """
 
     name: str

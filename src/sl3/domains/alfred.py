@@ -110,6 +110,14 @@ class AlfredDomain:
     def settings(self) -> dict[str, Any]:
         return {"data_dir": self._data_arg}
 
+    def skill_of(self, text: str) -> tuple[str, str | None] | None:
+        """The (subgoal type, object class) a step description asks for (`sl3.alfred.skills`), or None;
+        the core reads q's labels with it (`sl3.train.label_quality`)."""
+        from sl3.alfred.skills import parse_skill
+
+        sk = parse_skill(text)
+        return None if sk is None else (sk.kind, sk.object_class)
+
     def demonstrations(self, split: str) -> list[Demonstration]:
         """One demonstration per (trajectory, annotation) pair of the split (`sl3.alfred.demos`)."""
         return build_demonstrations(load_split(self.data_dir, split, verbose=False).trajectories)

@@ -11,7 +11,7 @@ A rung is (controller, navigation, interactions):
   re-resolved to instances the simulator sees, sl3.evaluate.gold_rollout) or "pi_E".
 
 Which gold subgoal a pi_C step is: the next unmatched one when the step asks for it at skill level
-(`sl3.evaluate.skills.step_matches`). The oracles act only on matched steps; rows without "gold" or
+(`sl3.alfred.skills.step_matches`). The oracles act only on matched steps; rows without "gold" or
 "expert" read nothing of the episode's plan, route or actions to act (the gold subgoals are read only to
 say, after each step, whether it reached its subgoal: the failure diagnosis).
 
@@ -124,7 +124,7 @@ class _Run:
         whether the next interaction can be done where it ends (`navigate`). An interaction step is the
         next gold interaction when it asks for it at skill level (a gold navigation step pi_C left out
         is skipped)."""
-        from sl3.evaluate.skills import step_matches
+        from sl3.alfred.skills import step_matches
 
         k, sgs = self.cursor, self.subgoals
         if self.rung.controller == "gold":

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
 from sl3.alfred.language import ActionSpec
-from sl3.evaluate.skills import Skill, parse_skill
+from sl3.alfred.skills import Skill, parse_skill
 
 # paper Table 2a's columns, from high_pddl action names
 SUBTASK_COLUMNS = {
@@ -106,7 +106,7 @@ def subgoal_plan_accuracy(predicted: Sequence[Sequence[str]],
     - interaction_plan: all of them, and as many (the order of skills a plan must do);
     - navigation_step: the i-th navigation step names the i-th gold navigation place (the first place is
       where the object happens to be, which no goal text tells, so this is expected to be low)."""
-    from sl3.evaluate.skills import step_matches
+    from sl3.alfred.skills import step_matches
     from sl3.alfred.language import is_navigation_description
 
     inter, nav, whole = Rate(), Rate(), Rate()

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
-from sl3.evaluate.skills import mentioned_objects, parse_skill, same_object
+from sl3.alfred.skills import mentioned_objects, parse_skill, same_object
 
 OOD_PROMPTS: dict[str, list[str]] = {
     "novel order": ["Slice a heated apple.", "Heat an apple, then slice it.", "Put a sliced and cooled tomato on the table."],

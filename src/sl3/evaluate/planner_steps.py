@@ -20,7 +20,7 @@ def planner_goto(env: Any, description: str, next_description: str | None = None
     Returns (reached, actions the simulator refused)."""
     from sl3.sim.nav_target import make_target, plan_to_target
     from sl3.sim.planner import plan_to_object
-    from sl3.evaluate.skills import mentioned_objects, parse_skill
+    from sl3.alfred.skills import mentioned_objects, parse_skill
 
     skill = parse_skill(description)
     if skill is None or skill.object_class is None:
@@ -55,8 +55,8 @@ def planner_goto(env: Any, description: str, next_description: str | None = None
 
 def _present(world: Any, cls: str) -> str:
     """The class a step's object word means in this scene: "lamp" parses as DeskLamp, but where the room
-    has only a FloorLamp that is the one (sl3.evaluate.skills.OBJECT_GROUPS; the planner knows the map)."""
-    from sl3.evaluate.skills import object_alternatives
+    has only a FloorLamp that is the one (sl3.alfred.skills.OBJECT_GROUPS; the planner knows the map)."""
+    from sl3.alfred.skills import object_alternatives
 
     classes = {o.cls for o in world.objects if not o.removed}
     return next((c for c in object_alternatives(cls) if c in classes), cls)
@@ -64,7 +64,7 @@ def _present(world: Any, cls: str) -> str:
 
 def _plan_puts(plan: Sequence[str]) -> list[tuple[str, str]]:
     """(object class, receptacle class) of the plan's "put the X in the Y" steps, in order."""
-    from sl3.evaluate.skills import mentioned_objects, parse_skill
+    from sl3.alfred.skills import mentioned_objects, parse_skill
 
     out = []
     for i, step in enumerate(plan):

@@ -234,7 +234,7 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
     if rows:
         lines += [f"## Controller plan accuracy, {split}", "",
                   "Exact: the text of the gold step (after the navigation abstraction). Against ALFRED's subgoals: "
-                  "an interaction step asks for the gold subgoal's type and object (sl3.evaluate.skills.step_matches); "
+                  "an interaction step asks for the gold subgoal's type and object (sl3.alfred.skills.step_matches); "
                   "the plan's interaction steps all do, in order; a navigation step names the gold place (the first "
                   "place is where the object happens to be, which the goal text cannot tell).", "",
                   md_table(["model", "exact step", "exact plan", "interaction step", "interaction plan",

@@ -21,7 +21,7 @@ def dp_align(executor: Any, demo: Demonstration, labels: Sequence[str], obs: Any
     if n < m or m == 0:
         return float("-inf"), None
     length = max_len if n <= m * max_len else n - m + 1
-    scores = executor.score_segments(list(labels), list(demo.actions), obs, max_len=length)
+    scores = executor.score_segments(list(labels), list(demo.actions), obs, max_len=length, feasible_only=True)
     ali = max_alignment(scores[None], [n], [m], max_len=length)
     if not bool(ali.feasible[0]):
         return float("-inf"), None

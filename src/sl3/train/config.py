@@ -15,7 +15,7 @@ Flags are parsed from these dataclasses by draccus (lerobot's configuration libr
 
 Presets (`--preset`):
 - `quick`: tiny backbone, a 2,000-demonstration subset of train, 2 iterations (under 15 min on 2 CPU cores);
-- `default`: tiny backbone, all of train;
+- `default`: tiny backbone (d_model 64, 2 layers), all of train, sized for about 2 h on 2 CPU cores;
 - `paper`: minilm backbone (the stand-in for the paper's T5-small), all of train;
 - `micro`: about 50 demonstrations, for tests and smoke checks.
 """
@@ -66,6 +66,9 @@ class OptimConfig:
     q_epochs: int = 8
     q_init_epochs: int = 20  # q's initialisation on the annotated demos (cheap, and every label depends on it)
     controller_epochs: int = 8
+    # batches of examples of similar length (sl3.train.batching); False: uniformly random batches, as runs
+    # written before this field existed were trained
+    bucket_by_length: bool = True
 
 
 @dataclass
@@ -138,6 +141,10 @@ class TrainConfig:
     def from_json(cls, d: dict[str, Any]) -> "TrainConfig":
         if "variant" in d:  # a run directory written before the sections existed
             d = _from_flat(d)
+        optim = d.get("optim")
+        if isinstance(optim, dict) and "bucket_by_length" not in optim:
+            # a run from before length-bucketed batches resumes with the random batches it was trained with
+            d = {**d, "optim": {**optim, "bucket_by_length": False}}
         try:
             cfg = draccus.decode(cls, d)
         except Exception as exc:  # noqa: BLE001 - draccus raises several kinds; one clear line
@@ -198,8 +205,12 @@ PRESETS: dict[str, dict[str, Any]] = {
               "optim": {"tiny_lr": 3e-3, "batch_size": 32, "max_epochs": 3, "q_epochs": 1, "controller_epochs": 8},
               "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False},
               "data": {"max_demos": 2000}},
-    "default": {"optim": {"max_epochs": 10, "q_epochs": 8, "controller_epochs": 8},
-                "algorithm": {"iterations": 3}, "data": {"max_demos": None}},
+    # All of train in about 2 h on 2 CPU cores (docs/training.md, "Throughput"): the width and the epochs
+    # are what that budget buys; each update phase still stops early on the dev split.
+    "default": {"model": {"d_model": 64, "layers": 2},
+                "optim": {"max_epochs": 4, "q_epochs": 2, "controller_epochs": 4, "q_init_epochs": 8},
+                "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False},
+                "data": {"max_demos": None}},
     "paper": {"model": {"backbone": "minilm"},
               "optim": {"batch_size": 16, "max_epochs": 10, "q_epochs": 8, "controller_epochs": 8},
               "algorithm": {"iterations": 3}, "data": {"max_demos": None}},

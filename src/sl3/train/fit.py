@@ -1,8 +1,9 @@
 """Fitting one model "to convergence" (paper §3, "Param update"): AdamW, early stopping on the dev split.
 
 The objective is the paper's: the sum over examples of their log-likelihood (eq. 2-4), here divided by the
-number of examples in a batch. Each epoch ends with the dev objective; the weights of the best dev epoch
-are kept, and training stops after `patience` epochs without improvement.
+number of examples in a batch. Batches group examples of similar size (`sl3.train.batching`) when the
+objective says how big an example is and `bucket_by_length` is on. Each epoch ends with the dev objective;
+the weights of the best dev epoch are kept, and training stops after `patience` epochs without improvement.
 """
 
 from __future__ import annotations
@@ -11,12 +12,14 @@ import copy
 import logging
 import math
 import sys
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import torch
 from tqdm.auto import tqdm
 
+from sl3.train.batching import bucketed_batches, random_batches
 from sl3.train.checkpoint import MetricsLog
 from sl3.train.distributed import World, all_reduce_grads, all_reduce_sum
 
@@ -35,6 +38,7 @@ class FitSettings:
     patience: int
     seed: int
     grad_clip: float = 1.0
+    bucket_by_length: bool = True
 
 
 def _dev_objective(model: Any, fn: LikelihoodFn, dev: Sequence[Any], batch: int, world: World) -> float:
@@ -42,6 +46,9 @@ def _dev_objective(model: Any, fn: LikelihoodFn, dev: Sequence[Any], batch: int,
     model.eval()
     total = 0.0
     mine = list(dev[world.rank :: world.size])
+    size = getattr(fn, "size", None)
+    if size is not None:  # the sum does not depend on the order; similar sizes together pad less
+        mine.sort(key=size)
     with torch.no_grad():
         for i in range(0, len(mine), batch):
             total += float(-fn(model, mine[i : i + batch]).sum())
@@ -78,17 +85,21 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
     bad_epochs = 0
     epochs_run = 0
     b = settings.batch_size
+    size = getattr(fn, "size", None)
+    sizes = [size(x) for x in train] if settings.bucket_by_length and size is not None else None
     for epoch in range(1, settings.max_epochs + 1):
+        t0 = time.perf_counter()
         model.train()
-        order = torch.randperm(len(train), generator=gen).tolist()
+        if sizes is not None:
+            batches = bucketed_batches(sizes, b, gen)
+        else:
+            batches = random_batches(len(train), b, gen)
         # dropout masks from a per-epoch stream, so a resumed or sharded run draws the same ones
         torch.manual_seed(settings.seed * 1000 + epoch)
-        total, seen = 0.0, 0
-        batches = range(0, len(order), b)
+        total, seen, done = 0.0, 0, 0
         bar = tqdm(batches, desc=f"{phase} {name} epoch {epoch}", file=sys.stderr, leave=False,
                    disable=not world.is_main, unit="batch")
-        for start in bar:
-            idx = order[start : start + b]
+        for idx in bar:
             mine = [train[i] for i in idx[world.rank :: world.size]]
             opt.zero_grad(set_to_none=True)
             if mine:
@@ -100,8 +111,9 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
                 torch.nn.utils.clip_grad_norm_(params, settings.grad_clip)
             opt.step()
             seen += len(mine)
+            done += len(idx)
             if world.is_main and seen:
-                bar.set_postfix(nll=f"{total / max(1, start + len(idx)):.3f}")
+                bar.set_postfix(nll=f"{total / max(1, done):.3f}")
         train_nll = all_reduce_sum(total, world) / len(train)
         dev_nll = _dev_objective(model, fn, dev, b, world) if dev else train_nll
         epochs_run = epoch
@@ -112,7 +124,8 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
         else:
             bad_epochs += 1
         log.log(phase=phase, model=name, epoch=epoch, train_nll=round(train_nll, 5), dev_nll=round(dev_nll, 5),
-                best=improved, examples=len(train), dev_examples=len(dev))
+                best=improved, examples=len(train), dev_examples=len(dev),
+                epoch_s=round(time.perf_counter() - t0, 2))
         logger.info("[%s] %s epoch %d: train nll %.3f  dev nll %.3f%s", phase, name, epoch, train_nll, dev_nll,
                     "  *" if improved else "")
         if bad_epochs >= settings.patience:

@@ -1,28 +1,48 @@
 """The log-likelihood each model is fit to in the parameter update (paper §3 "Param update", eq. 2-4):
 log pi_C(tau | g), log pi_E(a, STOP | tau, o) per segment, log q(tau | a_seg, a_next, g).
 
-Each takes (model, batch of examples) and returns per-example log-likelihoods (B,)."""
+Each is an `Objective`: called with (model, batch of examples) it returns per-example log-likelihoods (B,);
+its `size` of one example (about its padded length) lets `sl3.train.fit` batch examples of similar size.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import torch
 
 
-def controller_ll(model: Any, batch: Sequence[Any]) -> torch.Tensor:
+@dataclass(frozen=True)
+class Objective:
+    """A model's per-example log-likelihood and the size of one example (for length-bucketed batches)."""
+
+    log_likelihood: Callable[[Any, Sequence[Any]], torch.Tensor]
+    size: Callable[[Any], int]
+
+    def __call__(self, model: Any, batch: Sequence[Any]) -> torch.Tensor:
+        return self.log_likelihood(model, batch)
+
+
+def _controller(model: Any, batch: Sequence[Any]) -> torch.Tensor:
     return model.log_likelihood([b.goal for b in batch], [list(b.plan) for b in batch])
 
 
-def proposal_ll(model: Any, batch: Sequence[Any]) -> torch.Tensor:
+def _proposal(model: Any, batch: Sequence[Any]) -> torch.Tensor:
     return model.log_likelihood([b.goal for b in batch], [list(b.segment) for b in batch],
                                 [None if b.next_segment is None else list(b.next_segment) for b in batch],
                                 [b.description for b in batch])
 
 
-def executor_ll(store: Any) -> Callable[[Any, Sequence[Any]], torch.Tensor]:
+# pi_C's target is the whole plan: its length in characters tracks its token count
+controller_ll = Objective(_controller, lambda b: sum(len(t) for t in b.plan))
+# q's source holds the segment's and the next segment's actions
+proposal_ll = Objective(_proposal, lambda b: len(b.segment) + len(b.next_segment or ()))
+
+
+def executor_ll(store: Any) -> Objective:
     def fn(model: Any, batch: Sequence[Any]) -> torch.Tensor:
         return model.log_likelihood([b.description for b in batch], [list(b.actions) for b in batch],
                                     [store.segment(b.episode_id, b.start, len(b.actions)) for b in batch])
 
-    return fn
+    return Objective(fn, lambda b: len(b.actions))

@@ -42,6 +42,7 @@ from sl3.train.examples import (
     segment_examples,
 )
 from sl3.train.fit import FitSettings, fit
+from sl3.train.label_quality import label_quality
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
 from sl3.train.seeding import phase_seed, seed_everything
 from sl3.train.setup import RunData
@@ -105,7 +106,8 @@ class SL3Trainer:
     def fit_settings(self, seed: int, epochs: int | None = None) -> FitSettings:
         c = self.cfg.optim
         return FitSettings(lr=c.lr, weight_decay=c.weight_decay, batch_size=c.batch_size,
-                           max_epochs=epochs or c.max_epochs, patience=c.patience, seed=seed)
+                           max_epochs=epochs or c.max_epochs, patience=c.patience, seed=seed,
+                           bucket_by_length=c.bucket_by_length)
 
     # ------------------------------------------------------------------ phases
 
@@ -230,6 +232,18 @@ class SL3Trainer:
             if x.demo_id in d.annotated_ids:
                 self.segs[x.demo_id] = relabel(self.segs[x.demo_id], x.descriptions)
         self.log.log(phase=phase, event="label", demos=len(targets), segments=len(flat))
+        self.log_label_quality(phase)
+
+    def log_label_quality(self, phase: str) -> None:
+        """q's labels of the unannotated train demos against their held-back human descriptions."""
+        d = self.data
+        demos = [x for x in d.train_demos if x.demo_id not in d.annotated_ids]
+        if not demos or self.cfg.algorithm.no_latent:
+            return
+        rec = label_quality(demos, self.segs, getattr(d.domain, "skill_of", None))
+        self.log.log(phase=phase, event="label_quality", unannotated=rec)
+        log.info("[%s] q's labels vs the held-back descriptions: %s", phase,
+                 ", ".join(f"{k} {v}" for k, v in rec.items()))
 
     def examples(self, demos: Sequence[Demonstration]) -> tuple[list[Any], list[Any], list[Any]]:
         plans, segs, props = [], [], []

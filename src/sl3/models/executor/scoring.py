@@ -5,6 +5,13 @@ segment start k, length l + 1 <= L and description j: about n L m segments. Beca
 one teacher-forced pass over the window of the L actions after k gives every segment starting at k at
 once: the cumulative action log-probability up to each step boundary plus the STOP log-probability read
 at that boundary. So the cost is n m passes (not n L m), batched in chunks bounded by decoder positions.
+
+With ``feasible_only`` (what the DP asks for) the passes that no monotonic alignment of all m
+descriptions can use are skipped, and each window stops where the remaining descriptions would no longer
+fit: segment j (0-based) can start at k only if the j segments before it fit in k actions (j <= k <= jL)
+and the m - j from it in the other n - k (m - j <= n - k <= (m - j)L), and it is at most
+n - k - (m - j - 1) actions long. The decoder is causal, so a shorter window leaves the scores it does
+compute unchanged; the skipped entries stay -inf, where the DP could never read them.
 """
 
 from __future__ import annotations
@@ -23,18 +30,29 @@ from sl3.models.executor.model import ExecutorModel, StepTokens
 Job = tuple[int, int]  # (segment start k, description j)
 
 
-def plan_chunks(jobs: Sequence[Job], lengths: dict[int, int], max_tokens: int) -> list[list[Job]]:
+def feasible_jobs(n: int, m: int, max_len: int) -> dict[Job, int]:
+    """{(k, j): longest usable window} for the segment starts k and descriptions j that some monotonic
+    alignment of n actions to m descriptions, every segment 1..max_len actions, can use (module docstring)."""
+    out: dict[Job, int] = {}
+    for j in range(m):
+        rest = m - j  # descriptions j .. m-1
+        for k in range(max(j, n - rest * max_len), min(j * max_len, n - rest) + 1):
+            out[(k, j)] = min(max_len, n - k - (rest - 1))
+    return out
+
+
+def plan_chunks(jobs: Sequence[Job], lengths: dict[Job, int], max_tokens: int) -> list[list[Job]]:
     """Group consecutive jobs into chunks whose padded size (jobs x longest window, in decoder positions)
-    stays within ``max_tokens``; a chunk always holds at least one job. ``lengths[k]``: decoder length of
-    the window starting at k."""
+    stays within ``max_tokens``; a chunk always holds at least one job. ``lengths[job]``: decoder length of
+    the job's window."""
     chunks: list[list[Job]] = []
     i = 0
     while i < len(jobs):
         chunk = [jobs[i]]
-        longest = lengths[jobs[i][0]]
+        longest = lengths[jobs[i]]
         i += 1
-        while i < len(jobs) and (len(chunk) + 1) * max(longest, lengths[jobs[i][0]]) <= max_tokens:
-            longest = max(longest, lengths[jobs[i][0]])
+        while i < len(jobs) and (len(chunk) + 1) * max(longest, lengths[jobs[i]]) <= max_tokens:
+            longest = max(longest, lengths[jobs[i]])
             chunk.append(jobs[i])
             i += 1
         chunks.append(chunk)
@@ -52,6 +70,7 @@ class SegmentScoring(ExecutorModel):
         observations: Any,
         max_len: int | None = None,
         max_tokens: int | None = None,
+        feasible_only: bool = False,
     ) -> Tensor:
         """Segment scores of one demonstration for the segmentation DP (paper Algorithm 2).
 
@@ -60,6 +79,8 @@ class SegmentScoring(ExecutorModel):
         config.max_segment_len. ``observations``: T = n + 1 steps (T = n reuses the last for the final
         STOP). One decoder pass per (start k, description j) over the window of the next L actions, batched
         in chunks of at most ``max_tokens`` decoder positions (default: float32 logits of a chunk <= 256 MB).
+        ``feasible_only``: only the (k, j) and lengths a monotonic alignment of all m descriptions can use
+        (`feasible_jobs`); the rest stay -inf.
         """
         obs = Observations.coerce(observations)
         n, m = len(actions), len(descriptions)
@@ -74,9 +95,13 @@ class SegmentScoring(ExecutorModel):
         if max_tokens is None:
             # bound the float32 logits of one chunk to about 256 MB
             max_tokens = max(64, (1 << 26) // vocab)
-        jobs = [(k, j) for k in range(n) for j in range(m)]
-        win = {k: min(big_l, n - k) for k in range(n)}
-        lens = {k: sum(len(t) for t in toks[k : k + win[k]]) + 1 for k in range(n)}
+        if feasible_only:
+            # k-major order, as below: neighbouring jobs have windows of similar length
+            win = dict(sorted(feasible_jobs(n, m, big_l).items()))
+        else:
+            win = {(k, j): min(big_l, n - k) for k in range(n) for j in range(m)}
+        jobs = list(win)
+        lens = {job: sum(len(t) for t in toks[job[0] : job[0] + w]) + 1 for job, w in win.items()}
         for chunk in plan_chunks(jobs, lens, max_tokens):
             self._score_chunk(chunk, memory, toks, obs_all, win, out)
         return out
@@ -87,18 +112,18 @@ class SegmentScoring(ExecutorModel):
         memory: Memory,
         toks: Sequence[StepTokens],
         obs_all: Tensor,
-        win: dict[int, int],
+        win: dict[Job, int],
         out: Tensor,
     ) -> None:
         """Fill out[k, :, j] for the chunk's jobs from one teacher-forced pass over their windows.
 
-        obs_all: (n + 1, d_model) observation embeddings of the demonstration; win[k]: actions in the window
-        starting at k (<= L).
+        obs_all: (n + 1, d_model) observation embeddings of the demonstration; win[(k, j)]: actions in the
+        job's window (<= L).
         """
         ks = [k for k, _ in chunk]
         js = torch.tensor([j for _, j in chunk], dtype=torch.long, device=self.device)
-        windows = [toks[k : k + win[k]] for k in ks]
-        obs_e = [obs_all[k : k + win[k] + 1] for k in ks]
+        windows = [toks[k : k + win[job]] for job, k in zip(chunk, ks)]
+        obs_e = [obs_all[k : k + win[job] + 1] for job, k in zip(chunk, ks)]
         logits, tgt, mask, starts = self.decode_windows(memory.index_select(js), windows, obs_e)
         lse = torch.logsumexp(logits, dim=-1)
         tgt_lp = (logits.gather(-1, tgt[..., None]).squeeze(-1) - lse).masked_fill(~mask, 0.0)

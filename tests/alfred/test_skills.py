@@ -1,4 +1,4 @@
-"""Reading plan steps as skills (sl3.evaluate.skills) against ALFRED's own subgoals, and the OOD plans'
+"""Reading plan steps as skills (sl3.alfred.skills) against ALFRED's own subgoals, and the OOD plans'
 correctness check (sl3.evaluate.ood)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from pathlib import Path
 
 from sl3.evaluate.metrics import subgoal_plan_accuracy
 from sl3.evaluate.ood import OOD_PROMPTS, OOD_REQUIREMENTS, correct
-from sl3.evaluate.skills import parse_skill, same_object, step_matches
+from sl3.alfred.skills import parse_skill, same_object, step_matches
 
 
 def test_nouns_and_places_are_not_verbs() -> None:

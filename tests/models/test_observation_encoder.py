@@ -1,0 +1,37 @@
+"""The packed observation encoder (MLP on visible objects only) against the dense reference it replaced."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from sl3.models.executor.observation_encoder import ObservationEncoder
+
+
+def dense_reference(enc: ObservationEncoder, feats: torch.Tensor, mask: torch.Tensor, state: torch.Tensor):
+    """The MLP on every slot, padded ones included, then masked mean and max (the pre-packing code)."""
+    h = nn.functional.relu(enc.obj(feats))
+    m = mask[..., None]
+    mean = (h * m).sum(1) / m.sum(1).clamp(min=1)
+    mx = h.masked_fill(~m, float("-inf")).max(1).values
+    mx = torch.where(m.any(1), mx, torch.zeros_like(mx))
+    return enc.out(torch.cat([mean, mx, enc.state(state)], dim=-1))
+
+
+def test_packed_matches_dense_values_and_gradients():
+    torch.manual_seed(0)
+    enc = ObservationEncoder(obs_dim=9, state_dim=5, hidden=16, d_model=8)
+    nn.init.normal_(enc.out.weight)  # the small initial scale would hide differences
+    feats = torch.randn(6, 7, 9, requires_grad=True)
+    mask = torch.rand(6, 7) < 0.4
+    mask[2] = False  # a step with nothing visible pools to zeros
+    state = torch.randn(6, 5)
+    got = enc(feats, mask, state)
+    want = dense_reference(enc, feats, mask, state)
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
+    g_got = torch.autograd.grad(got.square().sum(), list(enc.parameters()) + [feats])
+    g_want = torch.autograd.grad(want.square().sum(), list(enc.parameters()) + [feats])
+    for a, b in zip(g_got, g_want):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    # a padded slot's features never matter
+    torch.testing.assert_close(g_got[-1][~mask], torch.zeros_like(g_got[-1][~mask]))
