@@ -69,6 +69,8 @@ class OptimConfig:
     # batches of examples of similar length (sl3.train.batching); False: uniformly random batches, as runs
     # written before this field existed were trained
     bucket_by_length: bool = True
+    # autocast of the forward passes in training and DP scoring (sl3.train.precision): fp32 | bf16 | fp16 (CUDA)
+    precision: str = "fp32"
 
 
 @dataclass
@@ -131,6 +133,9 @@ class TrainConfig:
             raise UsageError(f"model.action_mode {m.action_mode!r}: expected compact or text")
         if d.max_demos is not None and d.max_demos < 10:
             raise UsageError(f"max_demos must be >= 10, got {d.max_demos}")
+        from sl3.train.precision import check_precision
+
+        check_precision(self.optim.precision, self.device)
         if a.hmm not in HMM_CONFIGS:
             raise UsageError(f"--hmm {a.hmm!r}: expected one of {', '.join(HMM_CONFIGS)}")
 

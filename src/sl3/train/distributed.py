@@ -39,8 +39,18 @@ def init_world(device: str = "cpu") -> World:
         return World()
     if not dist.is_initialized():
         backend = "nccl" if device.startswith("cuda") and torch.cuda.is_available() else "gloo"
+        if backend == "nccl":
+            # one GPU per rank: "cuda" then means this rank's GPU everywhere (models, collectives)
+            torch.cuda.set_device(int(os.environ.get("LOCAL_RANK", "0")))
         dist.init_process_group(backend=backend)
     return World(dist.get_rank(), dist.get_world_size())
+
+
+def _collective_device() -> torch.device:
+    """Where tensors for a collective must live: nccl reduces GPU tensors only."""
+    if dist.get_backend() == "nccl":
+        return torch.device("cuda", torch.cuda.current_device())
+    return torch.device("cpu")
 
 
 def shard(items: Sequence[T], world: World) -> list[T]:
@@ -80,13 +90,19 @@ def all_reduce_grads(params: Sequence[torch.nn.Parameter], world: World) -> None
     for p in params:
         if p.grad is None:
             p.grad = torch.zeros_like(p)
-        dist.all_reduce(p.grad, op=dist.ReduceOp.SUM)
+    # One collective over all gradients flattened, not one per parameter: a call costs a round trip (gloo
+    # on CPU: ~0.1 ms each for a few dozen tensors a step), the bytes are the same.
+    grads = [p.grad for p in params]
+    flat = torch._utils._flatten_dense_tensors(grads)
+    dist.all_reduce(flat, op=dist.ReduceOp.SUM)
+    for g, reduced in zip(grads, torch._utils._unflatten_dense_tensors(flat, grads)):
+        g.copy_(reduced)
 
 
 def all_reduce_sum(x: float, world: World) -> float:
     if not world.active:
         return x
-    t = torch.tensor([x], dtype=torch.float64)
+    t = torch.tensor([x], dtype=torch.float64, device=_collective_device())
     dist.all_reduce(t, op=dist.ReduceOp.SUM)
     return float(t.item())
 

@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 from sl3.train.batching import bucketed_batches, random_batches
 from sl3.train.checkpoint import MetricsLog
 from sl3.train.distributed import World, all_reduce_grads, all_reduce_sum
+from sl3.train.precision import autocast, grad_scaler
 
 # log_likelihood(model, examples) -> (B,) tensor of per-example log-likelihoods
 logger = logging.getLogger(__name__)
@@ -39,9 +40,11 @@ class FitSettings:
     seed: int
     grad_clip: float = 1.0
     bucket_by_length: bool = True
+    precision: str = "fp32"  # sl3.train.precision
 
 
-def _dev_objective(model: Any, fn: LikelihoodFn, dev: Sequence[Any], batch: int, world: World) -> float:
+def _dev_objective(model: Any, fn: LikelihoodFn, dev: Sequence[Any], batch: int, world: World,
+                   precision: str = "fp32") -> float:
     """Mean negative log-likelihood per example on the dev examples (all ranks together)."""
     model.eval()
     total = 0.0
@@ -49,11 +52,16 @@ def _dev_objective(model: Any, fn: LikelihoodFn, dev: Sequence[Any], batch: int,
     size = getattr(fn, "size", None)
     if size is not None:  # the sum does not depend on the order; similar sizes together pad less
         mine.sort(key=size)
-    with torch.no_grad():
+    with torch.no_grad(), autocast(precision, _device(model)):
         for i in range(0, len(mine), batch):
-            total += float(-fn(model, mine[i : i + batch]).sum())
+            total += float(-fn(model, mine[i : i + batch]).float().sum())
     total = all_reduce_sum(total, world)
     return total / max(1, len(dev))
+
+
+def _device(model: Any) -> torch.device:
+    p = next(iter(model.parameters()), None)
+    return p.device if p is not None else torch.device("cpu")
 
 
 def fit(
@@ -78,6 +86,8 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
         log.log(phase=phase, model=name, event="skipped", reason="no training examples")
         return {"model": name, "epochs": 0, "best_dev": None}
     params = [p for p in model.parameters() if p.requires_grad]
+    device = _device(model)
+    scaler = grad_scaler(settings.precision, device)
     opt = torch.optim.AdamW(params, lr=settings.lr, weight_decay=settings.weight_decay, eps=1e-8)
     gen = torch.Generator().manual_seed(settings.seed)
     best = math.inf
@@ -103,19 +113,26 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
             mine = [train[i] for i in idx[world.rank :: world.size]]
             opt.zero_grad(set_to_none=True)
             if mine:
-                loss = -fn(model, mine).sum() / len(idx)
-                loss.backward()
+                with autocast(settings.precision, device):
+                    loss = -fn(model, mine).float().sum() / len(idx)
+                (scaler.scale(loss) if scaler else loss).backward()
                 total += loss.item() * len(idx)
+            if scaler:
+                scaler.unscale_(opt)  # clip and all-reduce the true gradients
             all_reduce_grads(params, world)
             if settings.grad_clip:
                 torch.nn.utils.clip_grad_norm_(params, settings.grad_clip)
-            opt.step()
+            if scaler:
+                scaler.step(opt)
+                scaler.update()
+            else:
+                opt.step()
             seen += len(mine)
             done += len(idx)
             if world.is_main and seen:
                 bar.set_postfix(nll=f"{total / max(1, done):.3f}")
         train_nll = all_reduce_sum(total, world) / len(train)
-        dev_nll = _dev_objective(model, fn, dev, b, world) if dev else train_nll
+        dev_nll = _dev_objective(model, fn, dev, b, world, settings.precision) if dev else train_nll
         epochs_run = epoch
         improved = dev_nll < best - 1e-6
         if improved:

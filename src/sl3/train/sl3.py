@@ -44,6 +44,7 @@ from sl3.train.examples import (
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
+from sl3.train.precision import autocast
 from sl3.train.seeding import phase_seed, seed_everything
 from sl3.train.setup import RunData
 
@@ -107,7 +108,7 @@ class SL3Trainer:
         c = self.cfg.optim
         return FitSettings(lr=c.lr, weight_decay=c.weight_decay, batch_size=c.batch_size,
                            max_epochs=epochs or c.max_epochs, patience=c.patience, seed=seed,
-                           bucket_by_length=c.bucket_by_length)
+                           bucket_by_length=c.bucket_by_length, precision=c.precision)
 
     # ------------------------------------------------------------------ phases
 
@@ -135,8 +136,9 @@ class SL3Trainer:
         return [x for x in pool if x.demo_id in d.annotated_ids or not self.cfg.algorithm.no_latent]
 
     def align(self, demo: Demonstration, labels: Sequence[str]) -> tuple[float, tuple[int, ...] | None]:
-        return dp_align(self.policy.executor, demo, labels, self.data.store.demo(demo.episode_id),
-                        self.cfg.model.max_segment_len)
+        with autocast(self.cfg.optim.precision, self.cfg.device):
+            return dp_align(self.policy.executor, demo, labels, self.data.store.demo(demo.episode_id),
+                            self.cfg.model.max_segment_len)
 
     def plan_candidates(self, demos: Sequence[Demonstration]) -> dict[str, list[str]]:
         """pi_C's greedy plan for each demo's goal."""
@@ -216,7 +218,7 @@ class SL3Trainer:
         items = [(x, inp) for x in mine for inp in [proposal_inputs(x, self.segs[x.demo_id])]]
         flat = [(i, j, g, s, n) for i, (x, inp) in enumerate(items) for j, (g, s, n) in enumerate(inp)]
         labels: list[list[str]] = [[""] * len(inp) for _, inp in items]
-        with torch.no_grad():
+        with torch.no_grad(), autocast(self.cfg.optim.precision, self.cfg.device):
             for k in tqdm(range(0, len(flat), bs), desc=f"{phase} q", file=sys.stderr,
                           disable=not self.world.is_main, unit="batch"):
                 chunk = flat[k : k + bs]

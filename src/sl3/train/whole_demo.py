@@ -42,7 +42,7 @@ class WholeDemoTrainer:
         c = self.data.config.optim
         return FitSettings(lr=c.lr, weight_decay=c.weight_decay, batch_size=c.whole_demo_batch_size,
                            max_epochs=epochs, patience=c.patience, seed=seed,
-                           bucket_by_length=c.bucket_by_length)
+                           bucket_by_length=c.bucket_by_length, precision=c.precision)
 
     def run(self, state: RunState, stop_after: str | None = None) -> None:
         phase = "update"

@@ -46,8 +46,8 @@ class ObservationEncoder(nn.Module):
             m = obs_mask.bool()
             # The MLP runs on the visible objects only, packed: about 10 of the 40 slots are filled in ALFRED
             # (measured on train), and the padded slots never reach the pooled output.
-            h = obs_feats.new_zeros((*m.shape, self.obj[-1].out_features), dtype=torch.float32)
-            h = h.masked_scatter(m[..., None], nn.functional.relu(self.obj(obs_feats[m].float())))
+            visible = nn.functional.relu(self.obj(obs_feats[m].float()))  # (visible objects, h)
+            h = visible.new_zeros((*m.shape, visible.shape[-1])).masked_scatter(m[..., None], visible)
             count = m.sum(1, keepdim=True).clamp(min=1)
             parts.append(h.sum(1) / count)
             if h.shape[1]:
