@@ -29,7 +29,7 @@ def test_report_has_every_table_and_plot(reproduced: Path) -> None:
         assert f"ours: {name}" in report, name
     assert "paper: (SL)^3 (10%)" in report and "valid_seen" in report
     assert "fewer than 3" in report  # one seed per row, said so
-    for png in ["subtask_success.png", "segmentation_example.png"]:
+    for png in ["subtask_success.png", "segmentation_example.png", "training_curves.png"]:
         assert (reproduced / png).stat().st_size > 1000
         assert f"]({png})" in report
 
@@ -65,3 +65,15 @@ def test_reproduce_resumes_finished_runs(reproduced: Path, data_dir: Path) -> No
     assert main(["reproduce", "--preset", "micro", "--out", str(reproduced), "--limit", "3", "--epochs", "1",
                  "--data", str(data_dir)]) == 0
     assert (reproduced / "runs" / "sl3-10" / "state.json").read_text() == before
+
+
+def test_curves_of_a_run(reproduced: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    run = reproduced / "runs" / "sl3-10"
+    capsys.readouterr()
+    assert main(["curves", "--run", str(run), "--out", str(tmp_path / "c.png"), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert [s["phase"] for s in res["segmentation"]] == ["it1.segment", "it2.segment"]
+    assert [r["phase"] for r in res["labels"]] == ["it1.label", "it2.label"]
+    assert all(0.0 <= r["skill"] <= 1.0 and r["segments"] > 0 for r in res["labels"])
+    assert {"pi_C", "pi_E", "q"} <= set(res["epochs"]) and res["wall_s"] > 0
+    assert (tmp_path / "c.png").stat().st_size > 1000 and res["figure"] == str(tmp_path / "c.png")

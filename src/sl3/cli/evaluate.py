@@ -45,6 +45,12 @@ def register(sub: Any) -> None:
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=_plan)
 
+    cu = sub.add_parser("curves", help="a run's training curves: NLL per epoch, segmentation and label quality per iteration")
+    cu.add_argument("--run", required=True, metavar="RUN", type=run_dir, help="run directory written by `sl3 train`")
+    cu.add_argument("--out", metavar="PNG", type=out_file, help="also draw the curves into this PNG file")
+    cu.add_argument("--json", action="store_true")
+    cu.set_defaults(func=_curves)
+
     rp = sub.add_parser("reproduce", help="train the variants and write report.md with the paper's figures beside ours")
     rp.add_argument("--preset", default="quick", choices=["quick", "default", "paper", "micro"])
     rp.add_argument("--out", default=None, metavar="DIR", type=out_dir, help="default: runs/reproduce-PRESET")
@@ -137,6 +143,20 @@ def _plan(args: argparse.Namespace) -> int:
     ok, skills = well_formed(plan)
     res = {"goal": args.goal, "plan": plan, "skills": skills, "well_formed": ok}
     emit(res, args.json, lambda r: "\n".join([f"goal: {r['goal']}"] + [f"{i + 1}. {s}" for i, s in enumerate(r["plan"])]))
+    return 0
+
+
+def _curves(args: argparse.Namespace) -> int:
+    from sl3.cli import emit
+    from sl3.evaluate.training_curves import render_curves, training_curves, write_curves
+    from sl3.train.run_files import check_run
+
+    check_run(Path(args.run), logs=False)
+    res = training_curves(Path(args.run))
+    if args.out:
+        drawn = write_curves(Path(args.run), Path(args.out))
+        res["figure"] = None if drawn is None else str(drawn)
+    emit(res, args.json, render_curves)
     return 0
 
 

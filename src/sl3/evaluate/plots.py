@@ -205,6 +205,11 @@ LADDER_CAPTION = ("End-to-end success with each component of the agent replaced 
                   "the expert's navigation end pose, the expert's interactions; dark: the rows with no oracle, the "
                   "paper's end-to-end figures), and, for the failed episodes, what their first failing step failed at "
                   "(docs/evaluation.md, the ladder).")
+CURVES_CAPTION = ("Left: each model's train (dashed) and dev (solid) negative log-likelihood per epoch, the update "
+                  "phases laid end to end. Middle: segmentation accuracy of the unannotated train demos after each "
+                  "iteration's segmentation (HMM, then the DP). Right: how often q's labels of those demos name the "
+                  "same skill (subgoal type and object), type, object, or exact text as the held-back human "
+                  "description of the gold segment they overlap most.")
 SEGMENTS_CAPTION = ("Unannotated train demonstrations after {when}: the top row of each panel is (SL)^3's "
                     "segmentation and its generated labels, the row under it the gold segments with the human step "
                     "descriptions (never seen in training); segments of the same number share a colour. Beneath: "
@@ -231,6 +236,11 @@ def make_plots(out: Path, results: dict[str, dict[str, Any]], supervision: dict[
             figs.append(ReportFigure(f"The evaluation ladder, {name}", p, LADDER_CAPTION))
     sl3_runs = [d for n, d in run_dirs.items() if n.startswith("(SL)^3")]
     if sl3_runs:
+        from sl3.evaluate.training_curves import write_curves
+
+        p = write_curves(sl3_runs[0], out / "training_curves.png")
+        if p:
+            figs.append(ReportFigure("Training curves of the (SL)^3 run", p, CURVES_CAPTION))
         panels, when = segmentation_panels(sl3_runs[0], data)
         if panels:
             path = out / "segmentation_example.png"
