@@ -60,8 +60,22 @@ def register(sub: Any) -> None:
                     help="evaluate on N trajectories evenly spaced over the split (quick: 60, micro: 8)")
     rp.add_argument("--seeds", type=positive_int, default=1, help="seeds per variant (>= 1)")
     rp.add_argument("--epochs", type=positive_int, default=None, help="max epochs of every model (default: the preset's)")
+    rp.add_argument("--experiments", action="store_true",
+                    help="the supervision curve and the ablations over --seeds seeds instead of the report's variants")
+    rp.add_argument("--fractions", type=_fractions, default=None, metavar="F,F,...",
+                    help="annotated fractions of the supervision curve (default 0.01,0.02,0.05,0.1,0.2,0.5,1)")
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=_reproduce)
+
+
+def _fractions(text: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated fractions such as 0.1,0.5,1") from None
+    if not vals or not all(0.01 <= v <= 1.0 for v in vals):
+        raise argparse.ArgumentTypeError(f"{text!r}: every fraction must be in [0.01, 1]")
+    return vals
 
 
 def _max_fails(text: str) -> int | None:
@@ -172,6 +186,15 @@ def _reproduce(args: argparse.Namespace) -> int:
     drop_damaged_results(out, args.split)  # a damaged cached evaluation is computed again
 
     extra = epochs_overrides(args.epochs)
+    if args.experiments:
+        from sl3.evaluate.experiments import FRACTIONS, run_experiments
+
+        limit = args.limit if args.limit is not None else {"quick": 60, "micro": 8}.get(args.preset)
+        summary = run_experiments(args.preset, out, args.data, args.split, limit, args.seeds, extra,
+                                  args.fractions or FRACTIONS)
+        emit(summary, args.json, lambda r: f"report: {out / 'experiments.md'}\n" + "\n".join(
+            f"{c['claim']}: {'held' if c['held'] else 'not held'}" for c in r["claims"]))
+        return 0
     res = reproduce(args.preset, out, data=args.data, split=args.split, limit=args.limit, seeds=args.seeds,
                     extra=extra)
     emit(res, args.json, lambda r: f"report: {r['report']}")

@@ -1,0 +1,52 @@
+"""The paper's experiments over seeds: the plan of runs, the statistics, the verdicts, and one small
+end-to-end `sl3 reproduce --experiments` on micro runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sl3.cli import main
+from sl3.evaluate.experiments import Claim, claims_for, experiments_for, judge, seed_stats
+
+
+def test_the_plan_has_every_fraction_and_the_ablations():
+    names = [e.name for e in experiments_for(False)]
+    assert names[:7] == ["(SL)^3 (1%)", "(SL)^3 (2%)", "(SL)^3 (5%)", "(SL)^3 (10%)", "(SL)^3 (20%)",
+                         "(SL)^3 (50%)", "(SL)^3 (100%)"]
+    assert "no-latent" in names and "(SL)^3 (ground-truth alignments)" in names
+    assert "no-pretrain" not in names  # the tiny backbone has nothing to pretrain
+    assert "no-pretrain" in [e.name for e in experiments_for(True)]
+    claims = {c.better + " > " + c.worse for c in claims_for(names)}
+    assert claims == {"(SL)^3 (100%) > (SL)^3 (10%)", "(SL)^3 (ground-truth alignments) > (SL)^3 (10%)",
+                      "(SL)^3 (10%) > no-latent", "(SL)^3 (10%) > (SL)^3 (1%)"}
+
+
+def test_seed_statistics_and_verdicts():
+    s = seed_stats([0.5, 0.6, 0.7])
+    assert s["mean"] == pytest.approx(0.6) and s["sd"] == pytest.approx(0.1) and (s["min"], s["max"]) == (0.5, 0.7)
+    assert seed_stats([0.4])["sd"] is None
+    stats = {"a": seed_stats([0.6, 0.7]), "b": seed_stats([0.5, 0.65]), "c": seed_stats([0.1, 0.2])}
+    v = judge(Claim("a", "b", "t"), stats)
+    assert v["held"] and not v["clear"]  # means in order, seeds overlap
+    assert judge(Claim("a", "c", "t"), stats)["clear"]
+    assert not judge(Claim("c", "a", "t"), stats)["held"]
+
+
+@pytest.mark.slow
+def test_reproduce_experiments_on_micro(tmp_path: Path, data_dir: Path, capsys: pytest.CaptureFixture[str]):
+    out = tmp_path / "exp"
+    args = ["reproduce", "--preset", "micro", "--experiments", "--fractions", "0.5", "--seeds", "1", "--epochs", "1",
+            "--limit", "3", "--out", str(out), "--data", str(data_dir), "--json"]
+    capsys.readouterr()
+    assert main(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert set(summary["rows"]) == {"(SL)^3 (50%)", "no-latent", "(SL)^3 (ground-truth alignments)"}
+    assert all(r["seeds"] == 1 and 0.0 <= r["mean"] <= 1.0 for r in summary["rows"].values())
+    assert (out / "experiments.md").read_text().count("|") > 10
+    assert (out / "supervision_seeds.png").stat().st_size > 1000
+    assert main(args) == 0  # everything reused: no run trained again
+    assert json.loads(capsys.readouterr().out)["rows"] == summary["rows"]
+    assert main(["reproduce", "--preset", "micro", "--experiments", "--fractions", "7", "--out", str(out)]) == 2
