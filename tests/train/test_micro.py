@@ -76,6 +76,53 @@ def test_resume_reaches_the_same_models(tmp_path: Path, obs_cache: Path) -> None
     assert sa == (tmp_path / "killed" / "segmentations" / "it2.jsonl").read_text()
 
 
+class _Killed(Exception):
+    pass
+
+
+def test_killed_inside_an_update_phase_resumes_from_its_last_epoch(tmp_path: Path, obs_cache: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run killed during pi_E's second epoch of it1.update resumes after pi_E's first epoch (pi_C's finished
+    fit restored, not retrained) and reaches the uninterrupted run's models exactly."""
+    from sl3.train.checkpoint import MetricsLog
+
+    cfg = preset_config("micro", {"algorithm.iterations": 1})
+    whole = train(cfg, tmp_path / "whole", obs_cache=obs_cache)
+    real_log = MetricsLog.log
+
+    def dying_log(self, **record):  # noqa: ANN001, ANN003, ANN202
+        if record.get("phase") == "it1.update" and record.get("model") == "pi_E" and record.get("epoch") == 2:
+            raise _Killed
+        return real_log(self, **record)
+
+    monkeypatch.setattr(MetricsLog, "log", dying_log)
+    with pytest.raises(_Killed):
+        train(cfg, tmp_path / "killed", obs_cache=obs_cache)
+    monkeypatch.setattr(MetricsLog, "log", real_log)
+    ck = tmp_path / "killed" / "checkpoints" / "it1.update"
+    assert sorted(p.name for p in ck.iterdir()) == ["pi_C.pt", "pi_E.pt"]
+    resume(tmp_path / "killed", obs_cache=obs_cache)
+    events = [(r.get("model"), r.get("event"), r.get("epoch")) for r in read_metrics(tmp_path / "killed")
+              if r.get("event") in ("restored", "resumed")]
+    assert events == [("pi_C", "restored", 3), ("pi_E", "resumed", 1)]
+    assert not ck.exists()  # cleared with the phase's own checkpoint
+    for name in ("controller", "executor", "proposal"):
+        a, b = params(whole, name), params(tmp_path / "killed", name)
+        for k in a:
+            assert torch.equal(a[k], b[k]), f"{name}.{k} differs after resuming inside the phase"
+
+
+def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> None:
+    from sl3.train.epoch_checkpoint import EpochCheckpoints
+
+    ck = EpochCheckpoints(tmp_path / "checkpoints" / "it1.update")
+    ck.directory.mkdir(parents=True)
+    ck.path("pi_E").write_bytes(b"not a checkpoint")
+    assert ck.load("pi_E") is None
+    torch.save({"model": {}}, ck.path("q"))
+    assert ck.load("q") is None  # another layout: not this version's state
+
+
 @pytest.mark.parametrize("flags", [
     {"algorithm.policy": "seq2seq", "data.fraction": 1.0},
     {"algorithm.policy": "seq2seq2seq", "data.fraction": 1.0},

@@ -76,11 +76,11 @@ def test_bf16_fit_lowers_the_loss_like_fp32(tmp_path):
     results = {}
     for precision in ("fp32", "bf16"):
         ex = _executor()
-        before = float(-fn(ex.eval(), train).sum())
+        before = float(-fn(ex.eval(), train).sum().detach())
         log = MetricsLog(tmp_path / f"{precision}.jsonl")
         fit(ex, fn, train, train, FitSettings(lr=3e-3, weight_decay=0.0, batch_size=4, max_epochs=6, patience=6,
                                               seed=0, precision=precision), "pi_E", log, World(), "test")
-        after = float(-fn(ex.eval(), train).sum())
+        after = float(-fn(ex.eval(), train).sum().detach())
         results[precision] = (before, after)
     for before, after in results.values():
         assert after < 0.8 * before

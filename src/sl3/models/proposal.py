@@ -86,3 +86,13 @@ class Proposal(Seq2SeqModel):
     ) -> list[str]:
         """argmax_tau q(tau | ...) for each segment (greedy, or beam search when beam_size > 1)."""
         return self.generate(self._sources(goals, segments, next_segments), beam_size)
+
+    def propose_nbest(
+        self,
+        goals: Sequence[str],
+        segments: Sequence[Sequence[ActionSpec]],
+        next_segments: Sequence[Sequence[ActionSpec] | None],
+        beam_size: int,
+    ) -> list[list[tuple[str, float]]]:
+        """q's beam-search candidates for each segment, best first: [[(description, log q), ...]]."""
+        return self.generate_nbest(self._sources(goals, segments, next_segments), beam_size)

@@ -123,6 +123,27 @@ class Seq2SeqModel(Saveable):
         return [t for t, _ in self.generate_with_scores(sources, beam_size, max_len)]
 
     @torch.no_grad()
+    def generate_nbest(
+        self, sources: Sequence[str], beam_size: int, max_len: int | None = None
+    ) -> list[list[tuple[str, float]]]:
+        """The finished hypotheses of a beam search of width `beam_size`, best first, for each source ->
+        [[(text, log p(text | source)), ...]] (at most beam_size each; fewer when the search stopped early
+        because a finished hypothesis could no longer be beaten)."""
+        if not sources:
+            return []
+        memory = self.encode_sources(sources)
+        b = memory.hidden.shape[0]
+        finished = self._beam_search(memory, max_len or self.config.max_target_len, beam_size,
+                                     [[] for _ in range(b)], {self.tokenizer.eos_id})
+        out = []
+        for f in finished:
+            seen: dict[str, float] = {}
+            for ids, score in sorted(f, key=lambda h: -h[1]):
+                seen.setdefault(self.tokenizer.decode(ids), score)  # two token paths can spell one text
+            out.append(list(seen.items())[:beam_size])
+        return out
+
+    @torch.no_grad()
     def generate_ids(
         self,
         memory: Memory,
@@ -175,6 +196,13 @@ class Seq2SeqModel(Saveable):
     def _beam(
         self, memory: Memory, max_len: int, beam: int, prefixes: list[list[int]], stops: set[int]
     ) -> list[tuple[list[int], float]]:
+        finished = self._beam_search(memory, max_len, beam, prefixes, stops)
+        return [max(f, key=lambda h: h[1]) if f else ([], float("-inf")) for f in finished]
+
+    def _beam_search(
+        self, memory: Memory, max_len: int, beam: int, prefixes: list[list[int]], stops: set[int]
+    ) -> list[list[tuple[list[int], float]]]:
+        """Every row's finished hypotheses [(new ids, summed log-probability)]."""
         # No cache: hypotheses are re-run each step, right-padded, reading each one's last position (the
         # decoder is causal, so padding after it changes nothing). Targets are short, and this avoids
         # reordering Hugging Face caches in place.
@@ -211,4 +239,4 @@ class Seq2SeqModel(Saveable):
                 # log-probabilities only decrease as hypotheses grow: once a finished hypothesis beats
                 # every live one, none can overtake it.
                 live[i] = [] if best_done >= best_live else new_live
-        return [max(f, key=lambda h: h[1]) if f else ([], float("-inf")) for f in finished]
+        return finished

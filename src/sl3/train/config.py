@@ -88,6 +88,9 @@ class AlgorithmConfig:
     dp_dev: bool = True
     # q's fit in the last iteration changes no label of this run (none follows); False saves its time
     final_q_update: bool = True
+    # labelling (sl3.train.labelling): q's beam width, and whether pi_E reranks q's candidates from t = 2 on
+    label_beam: int = 1
+    label_rerank: bool = False
 
 
 @dataclass

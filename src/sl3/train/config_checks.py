@@ -57,6 +57,7 @@ RULES: tuple[Rule, ...] = (
     Rule("model.d_ff", "int", 1, optional=True),
     Rule("model.dropout", "float", 0.0, 1.0, high_open=True),
     Rule("model.max_segment_len", "int", 1),
+    Rule("algorithm.label_beam", "int", 1, 16),
     Rule("model.max_description_len", "int", 1, optional=True),
     Rule("model.executor_max_steps", "int", 1, optional=True),
     Rule("optim.lr", "float", 0.0, optional=True, low_open=True),

@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 from sl3.train.batching import bucketed_batches, random_batches
 from sl3.train.checkpoint import MetricsLog
 from sl3.train.distributed import World, all_reduce_grads, all_reduce_sum
+from sl3.train.epoch_checkpoint import EpochCheckpoints
 from sl3.train.precision import autocast, grad_scaler
 
 # log_likelihood(model, examples) -> (B,) tensor of per-example log-likelihoods
@@ -74,14 +75,16 @@ def fit(
     log: MetricsLog,
     world: World,
     phase: str,
+    checkpoints: EpochCheckpoints | None = None,
 ) -> dict[str, Any]:
-    """Train `model` on `train` examples; returns a summary. Deterministic given settings.seed."""
+    """Train `model` on `train` examples; returns a summary. Deterministic given settings.seed. With
+    `checkpoints`, the state after every epoch is saved there and a fit found there resumes after it."""
     with torch.enable_grad():  # callers may be inside no_grad (evaluation, reproduce)
-        return _fit(model, fn, train, dev, settings, name, log, world, phase)
+        return _fit(model, fn, train, dev, settings, name, log, world, phase, checkpoints)
 
 
 def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any], settings: FitSettings, name: str,
-         log: MetricsLog, world: World, phase: str) -> dict[str, Any]:
+         log: MetricsLog, world: World, phase: str, checkpoints: EpochCheckpoints | None) -> dict[str, Any]:
     if not train:
         log.log(phase=phase, model=name, event="skipped", reason="no training examples")
         return {"model": name, "epochs": 0, "best_dev": None}
@@ -97,7 +100,33 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
     b = settings.batch_size
     size = getattr(fn, "size", None)
     sizes = [size(x) for x in train] if settings.bucket_by_length and size is not None else None
-    for epoch in range(1, settings.max_epochs + 1):
+    saved = checkpoints.load(name) if checkpoints else None
+    if saved is not None:
+        model.load_state_dict(saved["model"])
+        if saved["finished"]:
+            model.eval()
+            log.log(phase=phase, model=name, event="restored", epoch=saved["epoch"])
+            logger.info("[%s] %s: finished fit restored from its epoch checkpoint", phase, name)
+            return {"model": name, "epochs": saved["epoch"], "best_dev": saved["best"]}
+        opt.load_state_dict(saved["optimizer"])
+        gen.set_state(saved["generator"])
+        best, best_state, bad_epochs = saved["best"], saved["best_state"], saved["bad_epochs"]
+        epochs_run = saved["epoch"]
+        if scaler is not None and saved.get("scaler"):
+            scaler.load_state_dict(saved["scaler"])
+        log.log(phase=phase, model=name, event="resumed", epoch=epochs_run)
+        logger.info("[%s] %s: resuming after epoch %d", phase, name, epochs_run)
+
+    def save(finished: bool) -> None:
+        if checkpoints:
+            checkpoints.save(name, {"model": model.state_dict(), "optimizer": opt.state_dict(),
+                                    "generator": gen.get_state(), "best": best, "best_state": best_state,
+                                    "bad_epochs": bad_epochs, "epoch": epochs_run, "finished": finished,
+                                    "scaler": scaler.state_dict() if scaler is not None else None})
+
+    for epoch in range(epochs_run + 1, settings.max_epochs + 1):
+        if bad_epochs >= settings.patience:
+            break
         t0 = time.perf_counter()
         model.train()
         if sizes is not None:
@@ -145,8 +174,8 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
                 epoch_s=round(time.perf_counter() - t0, 2))
         logger.info("[%s] %s epoch %d: train nll %.3f  dev nll %.3f%s", phase, name, epoch, train_nll, dev_nll,
                     "  *" if improved else "")
-        if bad_epochs >= settings.patience:
-            break
+        save(finished=False)
     model.load_state_dict(best_state)
     model.eval()
+    save(finished=True)
     return {"model": name, "epochs": epochs_run, "best_dev": best}

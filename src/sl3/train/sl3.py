@@ -33,6 +33,7 @@ from sl3.segment.metrics import segmentation_metrics
 from sl3.train.align import dp_align
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.distributed import World, barrier, shard, unshard
+from sl3.train.epoch_checkpoint import EpochCheckpoints
 from sl3.train.examples import (
     gold_segmentation,
     plan_example,
@@ -43,6 +44,7 @@ from sl3.train.examples import (
 )
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
+from sl3.train.labelling import label_segments
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
 from sl3.train.precision import autocast
 from sl3.train.seeding import phase_seed, seed_everything
@@ -103,6 +105,10 @@ class SL3Trainer:
             state.done.append(phase)
             state.save(self.run_dir)
         barrier(self.world)
+        self.epoch_checkpoints(phase).clear()  # the phase's own checkpoint holds everything now
+
+    def epoch_checkpoints(self, phase: str) -> EpochCheckpoints:
+        return EpochCheckpoints(self.run_dir / "checkpoints" / phase, self.world)
 
     def fit_settings(self, seed: int, epochs: int | None = None) -> FitSettings:
         c = self.cfg.optim
@@ -214,26 +220,32 @@ class SL3Trainer:
         targets = [x for x in d.all_demos if x.demo_id not in d.annotated_ids and not self.cfg.algorithm.no_latent]
         mine = shard(targets, self.world)
         out: list[Segmentation] = []
-        bs = 64
-        items = [(x, inp) for x in mine for inp in [proposal_inputs(x, self.segs[x.demo_id])]]
-        flat = [(i, j, g, s, n) for i, (x, inp) in enumerate(items) for j, (g, s, n) in enumerate(inp)]
-        labels: list[list[str]] = [[""] * len(inp) for _, inp in items]
-        with torch.no_grad(), autocast(self.cfg.optim.precision, self.cfg.device):
-            for k in tqdm(range(0, len(flat), bs), desc=f"{phase} q", file=sys.stderr,
-                          disable=not self.world.is_main, unit="batch"):
-                chunk = flat[k : k + bs]
-                texts = q.propose([c[2] for c in chunk], [list(c[3]) for c in chunk],
-                                  [None if c[4] is None else list(c[4]) for c in chunk])
-                for (i, j, *_), t in zip(chunk, texts):
-                    labels[i][j] = t
-        for (x, _), lab in zip(items, labels):
+        a = self.cfg.algorithm
+        items, where = [], []
+        for i, x in enumerate(mine):
+            s = self.segs[x.demo_id]
+            for j, ((g, seg, nxt), (start, _)) in enumerate(zip(proposal_inputs(x, s), s.segments())):
+                items.append((g, seg, nxt, x.episode_id, start))
+                where.append((i, j))
+        # pi_E can weigh q's candidates only once it has been trained (from the first update on)
+        rerank = a.label_rerank and not phase.startswith("it1.") and self.policy.executor is not None
+        if rerank:
+            self.policy.executor.eval()
+        with autocast(self.cfg.optim.precision, self.cfg.device):
+            texts = label_segments(q, items, 64, a.label_beam, self.policy.executor if rerank else None, d.store,
+                                   desc=f"{phase} q", show=self.world.is_main)
+        labels: list[list[str]] = [[""] * self.segs[x.demo_id].num_segments for x in mine]
+        for (i, j), t in zip(where, texts):
+            labels[i][j] = t
+        for x, lab in zip(mine, labels):
             out.append(relabel(self.segs[x.demo_id], lab))
         merged = unshard(out, len(targets), self.world)
         self.segs.update({s.demo_id: s for s in merged})
         for x in d.all_demos:  # annotated demos keep their given descriptions
             if x.demo_id in d.annotated_ids:
                 self.segs[x.demo_id] = relabel(self.segs[x.demo_id], x.descriptions)
-        self.log.log(phase=phase, event="label", demos=len(targets), segments=len(flat))
+        self.log.log(phase=phase, event="label", demos=len(targets), segments=len(items), beam=a.label_beam,
+                     reranked=rerank)
         self.log_label_quality(phase)
 
     def log_label_quality(self, phase: str) -> None:
@@ -270,22 +282,23 @@ class SL3Trainer:
         _, _, props = self.examples(train)
         _, _, dev_props = self.examples(dev)
         fit(self.policy.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.optim.q_init_epochs),
-            "q", self.log, self.world, phase)
+            "q", self.log, self.world, phase, self.epoch_checkpoints(phase))
 
     def update(self, phase: str, seed: int) -> None:
         d = self.data
         plans, segs, props = self.examples(self.update_demos(d.train_demos))
         dplans, dsegs, dprops = self.examples(self.update_demos(d.dev_demos))
         store = d.store
+        ck = self.epoch_checkpoints(phase)
         fit(self.policy.controller, controller_ll, plans, dplans,
-            self.fit_settings(seed + 1, self.cfg.optim.controller_epochs), "pi_C", self.log, self.world, phase)
+            self.fit_settings(seed + 1, self.cfg.optim.controller_epochs), "pi_C", self.log, self.world, phase, ck)
         fit(self.policy.executor, executor_ll(store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
-            self.log, self.world, phase)
+            self.log, self.world, phase, ck)
         if phase == f"it{self.cfg.algorithm.iterations}.update" and not self.cfg.algorithm.final_q_update:
             self.log.log(phase=phase, model="q", event="skipped", reason="final_q_update is off")
             return
         fit(self.policy.proposal, proposal_ll, props, dprops, self.fit_settings(seed + 3, self.cfg.optim.q_epochs),
-            "q", self.log, self.world, phase)
+            "q", self.log, self.world, phase, ck)
 
     def log_segmentation(self, phase: str) -> None:
         """Segmentation accuracy against gold (docs/design.md §5): the evidence that latent inference works."""

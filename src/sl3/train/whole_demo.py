@@ -14,6 +14,7 @@ from sl3.policies import Policy
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.distributed import World, barrier
 from sl3.train.examples import PlanExample, SegmentExample
+from sl3.train.epoch_checkpoint import EpochCheckpoints
 from sl3.train.fit import FitSettings, fit
 from sl3.train.likelihoods import controller_ll, executor_ll
 from sl3.train.seeding import phase_seed, seed_everything
@@ -57,15 +58,17 @@ class WholeDemoTrainer:
         dev_pool = [x for x in d.dev_demos if x.demo_id in d.annotated_ids or not pol.trains_on_annotated_only]
         train = [whole_demo_example(x, pol.whole_demo_description(x)) for x in pool]
         dev = [whole_demo_example(x, pol.whole_demo_description(x)) for x in dev_pool]
+        ck = EpochCheckpoints(self.run_dir / "checkpoints" / phase, self.world)
         if pol.controller is not None:
             fit(pol.controller, controller_ll, [PlanExample(x.goal, x.descriptions) for x in pool],
                 [PlanExample(x.goal, x.descriptions) for x in dev_pool], self.settings(seed + 1, cfg.optim.controller_epochs),
-                "pi_C", self.log, self.world, phase)
+                "pi_C", self.log, self.world, phase, ck)
         log.info("[%s] %s: %d whole-demonstration examples", phase, pol.name, len(train))
         fit(pol.executor, executor_ll(d.store), train, dev, self.settings(seed + 2, cfg.optim.max_epochs),
-            "pi_E", self.log, self.world, phase)
+            "pi_E", self.log, self.world, phase, ck)
         if self.world.is_main:
             pol.save(self.run_dir)
             state.done.append(phase)
             state.save(self.run_dir)
         barrier(self.world)
+        ck.clear()

@@ -1,0 +1,58 @@
+"""Labelling the segments of unannotated demonstrations (paper §3 "Labeling"), and a reranked variant.
+
+The paper labels each segment with q's argmax. `label_segments` can also keep q's `beam` best candidates
+and choose among them by log q(tau | a_seg, a_next, g) + log pi_E(a_seg, STOP | tau, o): q's guess
+weighed by how well the executor explains the segment's actions under each candidate (noisy-channel
+reranking). Whether that raises label quality is measured, not assumed (`benchmarks/label_quality.py`),
+and it is off by default (`algorithm.label_rerank`).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from tqdm.auto import tqdm
+
+from sl3.domain import ActionSpec
+
+# (goal, segment actions, next segment actions, episode id, segment start)
+Item = tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None, str, int]
+
+
+def label_segments(q: Any, items: Sequence[Item], batch: int = 64, beam: int = 1, executor: Any = None,
+                   store: Any = None, desc: str = "q", show: bool = True) -> list[str]:
+    """One description per item: q's argmax (beam 1: greedy; else beam search), or with `executor` and
+    `store`, the candidate of q's beam maximising log q + log pi_E (module docstring)."""
+    out: list[str] = []
+    rerank = executor is not None and beam > 1
+    with torch.no_grad():
+        for k in tqdm(range(0, len(items), batch), desc=desc, file=sys.stderr, disable=not show, unit="batch"):
+            chunk = items[k : k + batch]
+            goals = [c[0] for c in chunk]
+            segs = [list(c[1]) for c in chunk]
+            nxts = [None if c[2] is None else list(c[2]) for c in chunk]
+            if not rerank:
+                out += q.propose(goals, segs, nxts, beam_size=beam)
+                continue
+            cands = q.propose_nbest(goals, segs, nxts, beam)
+            out += _rerank(executor, store, chunk, cands)
+    return out
+
+
+def _rerank(executor: Any, store: Any, chunk: Sequence[Item], cands: Sequence[Sequence[tuple[str, float]]]
+            ) -> list[str]:
+    """argmax over each item's candidates of log q + log pi_E, scored in one executor batch."""
+    flat = [(i, text, lq) for i, cs in enumerate(cands) for text, lq in cs]
+    if not flat:
+        return [""] * len(chunk)
+    ll = executor.log_likelihood([t for _, t, _ in flat], [list(chunk[i][1]) for i, _, _ in flat],
+                                 [store.segment(chunk[i][3], chunk[i][4], len(chunk[i][1])) for i, _, _ in flat])
+    best: dict[int, tuple[float, str]] = {}
+    for (i, text, lq), le in zip(flat, ll.tolist()):
+        score = lq + le
+        if i not in best or score > best[i][0]:
+            best[i] = (score, text)
+    return [best[i][1] if i in best else "" for i in range(len(chunk))]
