@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import random
 import time
-from pathlib import Path
 
 
 def main() -> None:
@@ -28,24 +26,13 @@ def main() -> None:
     args = ap.parse_args()
     from tqdm.auto import tqdm
 
-    from sl3.policies import policy_class
-    from sl3.segment.io import read_segmentations
     from sl3.segment.metrics import segmentation_metrics
     from sl3.train.align import dp_align
-    from sl3.train.run import run_domain
-    from sl3.train.run_files import load_config
-    from sl3.train.setup import prepare_data
+    from trained_run import load_run_sample
 
-    run = Path(args.run)
-    cfg = load_config(run)
-    domain = run_domain(cfg)
-    data = prepare_data(cfg, run, domain)
-    ex = policy_class(cfg.algorithm.policy).load(run, domain.language).executor.eval()
-    segdir = run / "segmentations"
-    path = segdir / args.segmentation if args.segmentation else max(segdir.glob("it*.jsonl"), key=lambda p: p.stat().st_mtime)
-    segs = {s.demo_id: s for s in read_segmentations(path)}
-    pool = [x for x in data.train_demos if x.demo_id not in data.annotated_ids and x.demo_id in segs]
-    demos = random.Random(args.seed).sample(pool, min(args.demos, len(pool)))
+    r = load_run_sample(args.run, args.demos, args.segmentation, args.seed)
+    cfg, data, segs, demos, path = r.config, r.data, r.segs, r.demos, r.segmentation
+    ex = r.policy.executor.eval()
 
     def acc(bounds, d) -> float:
         return segmentation_metrics([bounds], [d.gold_boundaries], [len(d.actions)])["accuracy"]
@@ -64,7 +51,7 @@ def main() -> None:
         counts_right += len(old.boundaries) == len(d.gold_boundaries)
     n_act = [len(d.actions) for d in demos]
     w = lambda xs: sum(x * n for x, n in zip(xs, n_act)) / sum(n_act)  # noqa: E731 - action-weighted, as the runs log
-    print(json.dumps({"run": str(run), "segmentation": path.name, "demos": len(demos),
+    print(json.dumps({"run": args.run, "segmentation": path.name, "demos": len(demos),
                       "accuracy_before": round(w(before), 4), "accuracy_after_dp": round(w(after), 4),
                       "demos_better": better, "demos_worse": worse, "demos_unchanged": len(demos) - better - worse,
                       "segment_count_right": counts_right, "seconds": round(time.perf_counter() - t0, 1)}, indent=1))

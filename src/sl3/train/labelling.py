@@ -22,6 +22,29 @@ from sl3.domain import ActionSpec
 Item = tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None, str, int]
 
 
+def segment_items(demos: Sequence[Any], segs: dict[str, Any]) -> tuple[list[Item], list[tuple[int, int]]]:
+    """The labelling items of every segment of `demos` under `segs`, and each item's (demo index, segment)."""
+    from sl3.train.examples import proposal_inputs
+
+    items: list[Item] = []
+    where: list[tuple[int, int]] = []
+    for i, x in enumerate(demos):
+        s = segs[x.demo_id]
+        for j, ((g, seg, nxt), (start, _)) in enumerate(zip(proposal_inputs(x, s), s.segments())):
+            items.append((g, seg, nxt, x.episode_id, start))
+            where.append((i, j))
+    return items, where
+
+
+def per_demo(demos: Sequence[Any], segs: dict[str, Any], where: Sequence[tuple[int, int]],
+             texts: Sequence[str]) -> list[list[str]]:
+    """`texts` (one per item of `segment_items`) regrouped as each demo's labels, in segment order."""
+    labels = [[""] * segs[x.demo_id].num_segments for x in demos]
+    for (i, j), t in zip(where, texts):
+        labels[i][j] = t
+    return labels
+
+
 def label_segments(q: Any, items: Sequence[Item], batch: int = 64, beam: int = 1, executor: Any = None,
                    store: Any = None, desc: str = "q", show: bool = True) -> list[str]:
     """One description per item: q's argmax (beam 1: greedy; else beam search), or with `executor` and

@@ -38,13 +38,12 @@ from sl3.train.examples import (
     gold_segmentation,
     plan_example,
     proposal_examples,
-    proposal_inputs,
     relabel,
     segment_examples,
 )
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
-from sl3.train.labelling import label_segments
+from sl3.train.labelling import label_segments, per_demo, segment_items
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
 from sl3.train.precision import autocast
 from sl3.train.seeding import phase_seed, seed_everything
@@ -221,12 +220,7 @@ class SL3Trainer:
         mine = shard(targets, self.world)
         out: list[Segmentation] = []
         a = self.cfg.algorithm
-        items, where = [], []
-        for i, x in enumerate(mine):
-            s = self.segs[x.demo_id]
-            for j, ((g, seg, nxt), (start, _)) in enumerate(zip(proposal_inputs(x, s), s.segments())):
-                items.append((g, seg, nxt, x.episode_id, start))
-                where.append((i, j))
+        items, where = segment_items(mine, self.segs)
         # pi_E can weigh q's candidates only once it has been trained (from the first update on)
         rerank = a.label_rerank and not phase.startswith("it1.") and self.policy.executor is not None
         if rerank:
@@ -234,10 +228,7 @@ class SL3Trainer:
         with autocast(self.cfg.optim.precision, self.cfg.device):
             texts = label_segments(q, items, 64, a.label_beam, self.policy.executor if rerank else None, d.store,
                                    desc=f"{phase} q", show=self.world.is_main)
-        labels: list[list[str]] = [[""] * self.segs[x.demo_id].num_segments for x in mine]
-        for (i, j), t in zip(where, texts):
-            labels[i][j] = t
-        for x, lab in zip(mine, labels):
+        for x, lab in zip(mine, per_demo(mine, self.segs, where, texts)):
             out.append(relabel(self.segs[x.demo_id], lab))
         merged = unshard(out, len(targets), self.world)
         self.segs.update({s.demo_id: s for s in merged})
