@@ -23,11 +23,14 @@ def write_supervision_seeds(summary: dict[str, Any], path: Path) -> Path | None:
     fig, ax = plt.subplots(figsize=(5.8, 3.9), dpi=110)
     xs = [x for x, _ in points]
     ax.plot(xs, [100 * summary["rows"][n]["mean"] for _, n in points], "-o", label="ours: mean over seeds")
+    labelled = False
     for x, n in points:
         vals = summary["rows"][n]["values"]
         ax.scatter([x] * len(vals), [100 * v for v in vals], s=12, color="k", alpha=0.5, zorder=3)
         if n in paper.TABLE_3:
-            ax.scatter([x], [paper.TABLE_3[n]], marker="D", color="w", edgecolor="k", zorder=4)
+            ax.scatter([x], [paper.TABLE_3[n]], marker="D", color="w", edgecolor="k", zorder=4,
+                       label=None if labelled else "paper (Table 3)")
+            labelled = True
     ax.set_xscale("log")
     ax.set_xticks(xs, [f"{x:g}" for x in xs])
     ax.minorticks_off()
