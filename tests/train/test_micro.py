@@ -129,6 +129,7 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"algorithm.no_latent": True},
     {"algorithm.gold_alignments": True},
     {"model.pretrained": False},
+    {"algorithm.segment_count": "model_dp"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
@@ -141,6 +142,15 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
     if flags.get("algorithm.gold_alignments"):
         acc = seg_accuracy(run)
         assert acc and all(v == 1.0 for v in acc.values())
+    if "algorithm.segment_count" in flags:
+        recs = read_metrics(run)
+        fit = [r for r in recs if r.get("event") == "boundary_model"]
+        seg = [r for r in recs if r.get("event") == "boundary_segmentation"]
+        assert [r["phase"] for r in fit] == ["it2.segment"] and len(fit[0]["epoch_loss"]) == 8
+        assert seg[0]["demos"] >= len(json.loads((run / "manifest.json").read_text())["unannotated"])
+        labels = [json.loads(x) for x in (run / "segmentations" / "it2.jsonl").read_text().splitlines()]
+        # after the label phase every segment has a label, whatever count the boundary model chose
+        assert all(len(s["labels"]) == len(s["boundaries"]) + 1 for s in labels)
 
 
 def epoch_nlls(run_dir: Path) -> list[tuple[str, str, int, float, float]]:

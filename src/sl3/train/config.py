@@ -36,6 +36,7 @@ from sl3.io import atomic_write_text
 
 ACTION_MODES = ("compact", "text")
 HMM_CONFIGS = ("default", "paper", "kind3")
+SEGMENT_COUNTS = ("labels", "model", "model_dp")
 
 
 @dataclass
@@ -91,6 +92,11 @@ class AlgorithmConfig:
     # labelling (sl3.train.labelling): q's beam width, and whether pi_E reranks q's candidates from t = 2 on
     label_beam: int = 1
     label_rerank: bool = False
+    # how an unannotated demo's number of segments is chosen at t > 1: "labels" (the paper: the DP aligns it to
+    # the labels it has, so the HMM's count stays), "model" (a boundary model fit to the annotated demos'
+    # alignments segments it, sl3.segment.boundary_model), "model_dp" (the same, with pi_E's DP placing the
+    # boundaries wherever the model's count equals the labels'). Measured in docs/training.md, "The latent loop"
+    segment_count: str = "labels"
 
 
 @dataclass
@@ -141,6 +147,9 @@ class TrainConfig:
         check_precision(self.optim.precision, self.device)
         if a.hmm not in HMM_CONFIGS:
             raise UsageError(f"--hmm {a.hmm!r}: expected one of {', '.join(HMM_CONFIGS)}")
+        if a.segment_count not in SEGMENT_COUNTS:
+            raise UsageError(f"--algorithm.segment_count {a.segment_count!r}: expected one of "
+                             f"{', '.join(SEGMENT_COUNTS)}")
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -78,7 +78,8 @@ RULES: tuple[Rule, ...] = (
 )
 BOOLS = ("model.pretrained", "algorithm.no_latent", "algorithm.gold_alignments", "algorithm.relabel_with_plans",
          "algorithm.dp_dev", "algorithm.final_q_update")  # fmt: skip
-STRINGS = ("preset", "device", "model.backbone", "algorithm.policy", "algorithm.hmm", "data.domain")
+STRINGS = ("preset", "device", "model.backbone", "algorithm.policy", "algorithm.hmm", "algorithm.segment_count",
+           "data.domain")
 
 
 def _get(cfg: Any, dotted: str) -> Any:

@@ -28,11 +28,12 @@ from tqdm.auto import tqdm
 
 from sl3.domain import Demonstration
 from sl3.policies import Policy
+from sl3.segment.boundary_model import BoundaryModel, BoundarySettings, fit_boundary_model
 from sl3.segment.io import Segmentation, read_segmentations, write_segmentations
 from sl3.segment.metrics import segmentation_metrics
 from sl3.train.align import dp_align
 from sl3.train.checkpoint import MetricsLog, RunState
-from sl3.train.distributed import World, barrier, shard, unshard
+from sl3.train.distributed import World, all_reduce_sum, barrier, shard, unshard
 from sl3.train.epoch_checkpoint import EpochCheckpoints
 from sl3.train.examples import (
     gold_segmentation,
@@ -170,11 +171,35 @@ class SL3Trainer:
         (labels, alignment) pair with the higher joint log-likelihood log pi_C(tau | g) + log pi_E(a | tau)
         (paper eq. 1) is kept. That is still coordinate ascent on eq. 2 (a better tau and alpha are never
         rejected), and it lets the number of segments of an unannotated demo move away from the HMM's.
+
+        With `segment_count` "model" or "model_dp" (sl3's choice beside the paper's), the annotated demos
+        are aligned first, a boundary model is fit to their new segmentations
+        (`sl3.segment.boundary_model`), and it gives each unannotated demo its number of segments and
+        boundaries ("model"); "model_dp" lets pi_E's DP place the boundaries wherever the model's count
+        equals that of the demo's labels. The label phase that follows labels the new segments.
         """
         ex = self.policy.executor
         assert ex is not None
         ex.eval()
         targets = self.dp_targets()
+        new = dict(self.segs)
+        a = self.cfg.algorithm
+        by_model = a.segment_count != "labels" and not a.no_latent
+        if not by_model:
+            new.update({s.demo_id: s for s in self.dp_demos(targets, phase)})
+            return new
+        annotated = [x for x in targets if x.demo_id in self.data.annotated_ids]
+        new.update({s.demo_id: s for s in self.dp_demos(annotated, f"{phase} annotated")})
+        train_ids = {x.demo_id for x in self.data.train_demos}
+        fit_on = [x for x in annotated if x.demo_id in train_ids] or annotated
+        model = self.boundary_model(fit_on, new, phase)
+        unannotated = [x for x in targets if x.demo_id not in self.data.annotated_ids]
+        new.update({s.demo_id: s for s in self.count_segment(unannotated, model, a.segment_count == "model_dp",
+                                                              phase)})
+        return new
+
+    def dp_demos(self, targets: Sequence[Demonstration], phase: str) -> list[Segmentation]:
+        """Algorithm 2 for each target (see `dp_segment`), sharded over the ranks; in the targets' order."""
         mine = shard(targets, self.world)
         unann = [x for x in mine if x.demo_id not in self.data.annotated_ids]
         cands = self.plan_candidates(unann) if self.cfg.algorithm.relabel_with_plans else {}
@@ -202,13 +227,45 @@ class SL3Trainer:
                 continue
             out.append(Segmentation(demo.demo_id, len(demo.actions), bounds, labels, "dp"))
         merged = unshard(out, len(targets), self.world)
-        new = dict(self.segs)
-        new.update({s.demo_id: s for s in merged})
-        from sl3.train.distributed import all_reduce_sum
-
         self.log.log(phase=phase, event="dp", demos=len(targets),
                      relabelled_with_plan=int(all_reduce_sum(switched, self.world)))
-        return new
+        return merged
+
+    def boundary_model(self, demos: Sequence[Demonstration], segs: dict[str, Segmentation],
+                       phase: str) -> BoundaryModel:
+        """Fit the boundary model to the annotated demos' current segmentations (every rank alike)."""
+        settings = BoundarySettings(d=self.cfg.model.d_model, seed=phase_seed(self.cfg.seed, phase))
+        model, losses = fit_boundary_model([x.actions for x in demos], [segs[x.demo_id].boundaries for x in demos],
+                                           settings)
+        self.log.log(phase=phase, event="boundary_model", demos=len(demos), epoch_loss=[round(v, 5) for v in losses])
+        return model
+
+    def count_segment(self, targets: Sequence[Demonstration], model: BoundaryModel, dp: bool,
+                      phase: str) -> list[Segmentation]:
+        """The boundary model's segmentation of each unannotated target (with `dp`, pi_E's DP where the
+        model's count equals the labels'), sharded over the ranks; in the targets' order."""
+        mine = shard(targets, self.world)
+        predicted = model.boundaries([x.actions for x in mine])
+        out: list[Segmentation] = []
+        changed = aligned = 0
+        for demo, bounds in tqdm(list(zip(mine, predicted)), desc=f"{phase} boundary model", file=sys.stderr,
+                                 disable=not self.world.is_main, unit="demo"):
+            old = self.segs[demo.demo_id]
+            labels = tuple(old.labels or ())
+            if dp and len(bounds) + 1 == len(labels):
+                _, dp_bounds = self.align(demo, labels)
+                if dp_bounds is not None:
+                    out.append(Segmentation(demo.demo_id, len(demo.actions), dp_bounds, labels, "dp"))
+                    aligned += 1
+                    continue
+            changed += len(bounds) + 1 != old.num_segments
+            keep = labels if len(bounds) + 1 == len(labels) else None  # the label phase labels new segments
+            out.append(Segmentation(demo.demo_id, len(demo.actions), tuple(bounds), keep or None, "boundary_model"))
+        merged = unshard(out, len(targets), self.world)
+        self.log.log(phase=phase, event="boundary_segmentation", demos=len(targets),
+                     count_changed=int(all_reduce_sum(changed, self.world)),
+                     dp_aligned=int(all_reduce_sum(aligned, self.world)))
+        return merged
 
     def label(self, phase: str) -> None:
         """q's argmax description for every segment of the unannotated demos (§3 "Labeling")."""
