@@ -18,6 +18,9 @@ def test_presets() -> None:
     assert preset_config("default").data.max_demos is None
     p = preset_config("paper")
     assert p.model.backbone == "minilm" and p.data.max_demos is None
+    # on all of train the boundary model sets the unannotated demos' count; the quick preset keeps the paper's
+    assert (preset_config("default").algorithm.segment_count, p.algorithm.segment_count) == ("model", "model")
+    assert q.algorithm.segment_count == "labels"
 
 
 def test_derived_values_are_resolved_and_visible() -> None:
@@ -43,7 +46,8 @@ def _leaves(d: dict) -> set:
 
 
 @pytest.mark.parametrize("bad", [{"data.fraction": 0.0}, {"algorithm.policy": "x"}, {"algorithm.iterations": 0},
-                                 {"model.backbone": "gpt"}, {"algorithm.hmm": "x"}])
+                                 {"model.backbone": "gpt"}, {"algorithm.hmm": "x"},
+                                 {"algorithm.segment_count": "hmm"}])
 def test_bad_values(bad: dict) -> None:
     with pytest.raises(UsageError):
         preset_config("quick", bad)
@@ -68,6 +72,7 @@ def test_flat_config_of_an_older_run_loads(tmp_path: Path) -> None:
     (tmp_path / "c.json").write_text(json.dumps(flat))
     c = TrainConfig.load(tmp_path / "c.json")
     assert (c.model.d_model, c.optim.lr, c.algorithm.hmm, c.model.n_heads) == (64, 0.003, "default", 4)
+    assert c.algorithm.segment_count == "labels"  # a run from before the boundary model resumes as it was trained
 
 
 def test_subset_whole_trajectories(train_lines: list[str]) -> None:

@@ -1,7 +1,7 @@
 """The segmentations file: JSON lines, one demonstration a line (docs/CONVENTIONS.md).
 
     {"demo_id": str, "n_actions": int, "boundaries": [i, ...], "labels": [str, ...] | null,
-     "method": "hmm" | "gold" | "dp"}
+     "method": "hmm" | "gold" | "dp" | "boundary_model"}
 
 `boundaries` are the sorted action indices 0 < i < n_actions where a new segment starts; `labels`,
 when known, has one string per segment (len(boundaries) + 1). A path ending in .gz is gzip-compressed.
@@ -21,7 +21,7 @@ from typing import IO
 from sl3.errors import DataError
 from sl3.io import atomic_write
 
-METHODS = ("hmm", "gold", "dp")
+METHODS = ("hmm", "gold", "dp", "boundary_model")
 _KEYS = ("demo_id", "n_actions", "boundaries", "labels", "method")
 
 

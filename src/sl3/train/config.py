@@ -224,13 +224,16 @@ PRESETS: dict[str, dict[str, Any]] = {
               "data": {"max_demos": 2000}},
     # All of train in about 2 h on 2 CPU cores (docs/training.md, "Throughput"): the width and the epochs
     # are what that budget buys; each update phase still stops early on the dev split.
+    # On all of train the unannotated demos' number of segments comes from the boundary model fit to the
+    # ~2,000 annotated demos' alignments (docs/training.md, "The latent loop"); the quick preset's ~180
+    # annotated demos have not been measured for it, so it keeps the paper's count.
     "default": {"model": {"d_model": 64, "layers": 2},
                 "optim": {"max_epochs": 4, "q_epochs": 2, "controller_epochs": 4, "q_init_epochs": 8},
-                "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False},
+                "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False, "segment_count": "model"},
                 "data": {"max_demos": None}},
     "paper": {"model": {"backbone": "minilm"},
               "optim": {"batch_size": 16, "max_epochs": 10, "q_epochs": 8, "controller_epochs": 8},
-              "algorithm": {"iterations": 3}, "data": {"max_demos": None}},
+              "algorithm": {"iterations": 3, "segment_count": "model"}, "data": {"max_demos": None}},
     "micro": {"model": {"d_model": 32, "layers": 1},
               "optim": {"tiny_lr": 3e-3, "batch_size": 16, "max_epochs": 3, "q_epochs": 3, "controller_epochs": 3,
                         "q_init_epochs": 6, "patience": 3},
