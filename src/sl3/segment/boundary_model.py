@@ -136,22 +136,25 @@ def fit_boundary_model(demos: Sequence[Sequence[ActionSpec]], boundaries: Sequen
         y[list(b)] = 1.0
         targets.append(y)
     opt = torch.optim.Adam(model.net.parameters(), lr=settings.lr)
-    # batches of similar length (sorted, then the batch order shuffled): little padding
+    # batches of similar length (sorted, then the batch order shuffled): little padding; built once
     order = sorted(range(len(demos)), key=lambda i: len(demos[i]))
-    chunks = [order[i : i + settings.batch_size] for i in range(0, len(order), settings.batch_size)]
+    batches = []
+    for start in range(0, len(order), settings.batch_size):
+        chunk = order[start : start + settings.batch_size]
+        ids, lengths = model._batch([demos[i] for i in chunk])
+        y = torch.zeros(ids.shape[:2])
+        mask = torch.zeros(ids.shape[:2])
+        for row, i in enumerate(chunk):
+            y[row, : len(targets[i])] = targets[i]
+            mask[row, 1 : len(targets[i])] = 1.0  # action 0 always starts a segment: not a decision
+        batches.append((ids, lengths, y, mask))
     rng = random.Random(int(torch.randint(0, 2**31, (1,), generator=g)))
     losses = []
     for _ in range(settings.epochs):
         model.net.train()
-        rng.shuffle(chunks)
+        rng.shuffle(batches)
         total, count = 0.0, 0
-        for chunk in chunks:
-            ids, lengths = model._batch([demos[i] for i in chunk])
-            y = torch.zeros(ids.shape[:2])
-            mask = torch.zeros(ids.shape[:2])
-            for row, i in enumerate(chunk):
-                y[row, : len(targets[i])] = targets[i]
-                mask[row, 1 : len(targets[i])] = 1.0  # action 0 always starts a segment: not a decision
+        for ids, lengths, y, mask in batches:
             loss = nn.functional.binary_cross_entropy_with_logits(model.net(ids, lengths), y, reduction="none")
             loss = (loss * mask).sum() / mask.sum().clamp(min=1.0)
             opt.zero_grad()

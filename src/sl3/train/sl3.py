@@ -259,8 +259,8 @@ class SL3Trainer:
                     aligned += 1
                     continue
             changed += len(bounds) + 1 != old.num_segments
-            keep = labels if len(bounds) + 1 == len(labels) else None  # the label phase labels new segments
-            out.append(Segmentation(demo.demo_id, len(demo.actions), tuple(bounds), keep or None, "boundary_model"))
+            keep = labels if labels and len(bounds) + 1 == len(labels) else None  # the label phase labels new ones
+            out.append(Segmentation(demo.demo_id, len(demo.actions), tuple(bounds), keep, "boundary_model"))
         merged = unshard(out, len(targets), self.world)
         self.log.log(phase=phase, event="boundary_segmentation", demos=len(targets),
                      count_changed=int(all_reduce_sum(changed, self.world)),
