@@ -72,3 +72,12 @@ def test_duplicate_and_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="strictly increasing"):
         write_segmentations(tmp_path / "w.jsonl", [Segmentation("x", 5, (3, 2), None, "hmm")])
     assert not (tmp_path / "w.jsonl").exists()
+
+
+def test_a_record_round_trips_and_a_bad_one_names_its_rule() -> None:
+    from sl3.segment.io import segmentation_from_json
+
+    seg = Segmentation("d", 6, (2, 4), ("a", "b", "c"), "dp")
+    assert segmentation_from_json(seg.to_json()) == seg
+    with pytest.raises(ValueError, match="boundaries must be strictly increasing"):
+        segmentation_from_json({**seg.to_json(), "boundaries": [4, 2]})

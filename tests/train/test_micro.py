@@ -4,6 +4,7 @@ a killed run resumes to the same models, every variant flag runs, and torchrun w
 from __future__ import annotations
 
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -60,9 +61,15 @@ def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache:
     assert {r["model"] for r in epochs} == {"q", "pi_C", "pi_E"}
 
 
-def test_resume_reaches_the_same_models(tmp_path: Path, obs_cache: Path) -> None:
+@pytest.fixture(scope="module")
+def whole_one_epoch(tmp_path_factory: pytest.TempPathFactory, obs_cache: Path) -> Path:
+    """An uninterrupted micro-run with one epoch per fit, that killed-and-resumed runs must reproduce."""
+    return train(preset_config("micro", ONE_EPOCH), tmp_path_factory.mktemp("whole") / "run", obs_cache=obs_cache)
+
+
+def test_resume_reaches_the_same_models(tmp_path: Path, obs_cache: Path, whole_one_epoch: Path) -> None:
     cfg = preset_config("micro", ONE_EPOCH)
-    whole = train(cfg, tmp_path / "whole", obs_cache=obs_cache)
+    whole = whole_one_epoch
     with pytest.raises(StopAfterPhase):
         train(cfg, tmp_path / "killed", obs_cache=obs_cache, stop_after="it1.update")
     assert RunState.load(tmp_path / "killed").done[-1] == "it1.update"
@@ -110,6 +117,47 @@ def test_killed_inside_an_update_phase_resumes_from_its_last_epoch(tmp_path: Pat
         a, b = params(whole, name), params(tmp_path / "killed", name)
         for k in a:
             assert torch.equal(a[k], b[k]), f"{name}.{k} differs after resuming inside the phase"
+
+
+def test_killed_inside_the_label_and_dp_phases_resumes_from_their_last_items(
+        tmp_path: Path, obs_cache: Path, whole_one_epoch: Path, monkeypatch: pytest.MonkeyPatch,
+        caplog: pytest.LogCaptureFixture) -> None:
+    """Killed after q's first batch of it1.label, resumed, then killed after 5 demos of it2.segment's DP and
+    resumed again: each resumed phase reuses what was recorded and the run ends as the uninterrupted one."""
+    from sl3.train.phase_progress import PhaseProgress
+
+    real_record = PhaseProgress.record
+
+    def kill_after(unit: str, n: int):  # noqa: ANN202
+        def record(self, key, value):  # noqa: ANN001, ANN202
+            real_record(self, key, value)
+            if self.unit == unit and len(self.done) >= n:
+                raise _Killed
+        return record
+
+    run = tmp_path / "killed"
+    monkeypatch.setattr(PhaseProgress, "record", kill_after("labels", 1))
+    with pytest.raises(_Killed):
+        train(preset_config("micro", ONE_EPOCH), run, obs_cache=obs_cache)
+    assert RunState.load(run).done[-1] == "init_q"
+    assert (run / "checkpoints" / "it1.label" / "labels.rank0.jsonl").exists()
+    monkeypatch.setattr(PhaseProgress, "record", kill_after("dp", 5))
+    with caplog.at_level(logging.INFO, logger="sl3.train.phase_progress"), pytest.raises(_Killed):
+        resume(run, obs_cache=obs_cache)
+    assert "1 items finished before the kill are reused" in caplog.text
+    assert RunState.load(run).done[-1] == "it1.update"
+    monkeypatch.setattr(PhaseProgress, "record", real_record)
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="sl3.train.phase_progress"):
+        resume(run, obs_cache=obs_cache)
+    assert "5 items finished before the kill are reused" in caplog.text
+    assert not (run / "checkpoints" / "it2.segment").exists()
+    for name in ("it1.jsonl", "it2.segment.jsonl", "it2.jsonl"):
+        assert (whole_one_epoch / "segmentations" / name).read_text() == (run / "segmentations" / name).read_text()
+    for name in ("controller", "executor", "proposal"):
+        a, b = params(whole_one_epoch, name), params(run, name)
+        for k in a:
+            assert torch.equal(a[k], b[k]), f"{name}.{k} differs after resuming inside the label and DP phases"
 
 
 def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> None:

@@ -135,13 +135,26 @@ def iter_segmentations(path: str | Path) -> Iterator[Segmentation]:
                 f"{path}:{lineno}: duplicate demo_id {obj['demo_id']!r} (first on line {seen[obj['demo_id']]})"
             )
         seen[obj["demo_id"]] = lineno
-        yield Segmentation(
-            demo_id=obj["demo_id"],
-            n_actions=obj["n_actions"],
-            boundaries=tuple(obj["boundaries"]),
-            labels=tuple(obj["labels"]) if obj["labels"] is not None else None,
-            method=obj["method"],
-        )
+        yield _from_record(obj)
+
+
+def _from_record(obj: dict) -> Segmentation:
+    return Segmentation(
+        demo_id=obj["demo_id"],
+        n_actions=obj["n_actions"],
+        boundaries=tuple(obj["boundaries"]),
+        labels=tuple(obj["labels"]) if obj["labels"] is not None else None,
+        method=obj["method"],
+    )
+
+
+def segmentation_from_json(obj: object) -> Segmentation:
+    """The inverse of `Segmentation.to_json`; ValueError naming the rule when `obj` is not a valid record."""
+    problem = _problem(obj)
+    if problem:
+        raise ValueError(f"not a segmentation record: {problem}")
+    assert isinstance(obj, dict)
+    return _from_record(obj)
 
 
 def read_segmentations(path: str | Path) -> list[Segmentation]:

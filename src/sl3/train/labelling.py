@@ -46,23 +46,38 @@ def per_demo(demos: Sequence[Any], segs: dict[str, Any], where: Sequence[tuple[i
 
 
 def label_segments(q: Any, items: Sequence[Item], batch: int = 64, beam: int = 1, executor: Any = None,
-                   store: Any = None, desc: str = "q", show: bool = True) -> list[str]:
+                   store: Any = None, desc: str = "q", show: bool = True, progress: Any = None) -> list[str]:
     """One description per item: q's argmax (beam 1: greedy; else beam search), or with `executor` and
-    `store`, the candidate of q's beam maximising log q + log pi_E (module docstring)."""
+    `store`, the candidate of q's beam maximising log q + log pi_E (module docstring).
+
+    With `progress` (a `sl3.train.phase_progress.PhaseProgress` open on this work), each finished batch is
+    recorded under its first item's index and the batches an earlier attempt finished are reused."""
     out: list[str] = []
     rerank = executor is not None and beam > 1
     with torch.no_grad():
         for k in tqdm(range(0, len(items), batch), desc=desc, file=sys.stderr, disable=not show, unit="batch"):
             chunk = items[k : k + batch]
+            done = progress.done.get(str(k)) if progress is not None else None
+            if isinstance(done, list) and len(done) == len(chunk) and all(isinstance(t, str) for t in done):
+                out += done
+                continue
             goals = [c[0] for c in chunk]
             segs = [list(c[1]) for c in chunk]
             nxts = [None if c[2] is None else list(c[2]) for c in chunk]
             if not rerank:
-                out += q.propose(goals, segs, nxts, beam_size=beam)
-                continue
-            cands = q.propose_nbest(goals, segs, nxts, beam)
-            out += _rerank(executor, store, chunk, cands)
+                texts = list(q.propose(goals, segs, nxts, beam_size=beam))
+            else:
+                texts = _rerank(executor, store, chunk, q.propose_nbest(goals, segs, nxts, beam))
+            if progress is not None:
+                progress.record(str(k), texts)
+            out += texts
     return out
+
+
+def item_key(item: Item) -> str:
+    """What identifies an item's labelling input in a progress fingerprint: its episode, start and length
+    (the actions are the episode's), its goal."""
+    return f"{item[3]}:{item[4]}:{len(item[1])}:{item[2] is not None and len(item[2])}:{item[0]}"
 
 
 def _rerank(executor: Any, store: Any, chunk: Sequence[Item], cands: Sequence[Sequence[tuple[str, float]]]

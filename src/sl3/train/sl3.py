@@ -10,6 +10,8 @@ Phases, each followed by an atomic checkpoint (so `sl3 train --resume RUN` conti
     it2.label, it2.update, ...
 
 (The first segmentation comes before q's initialisation because q is fit to the annotated demos' segments.)
+Inside a phase, the update's fits checkpoint every epoch (`sl3.train.epoch_checkpoint`) and the DP and
+labelling record every finished demo or batch (`sl3.train.phase_progress`), so a kill loses little work.
 Each phase reseeds every RNG from (seed, phase), so a resumed run reaches the same models as an
 uninterrupted one. Variants and ablations (paper §4) are flags of the same run: --no-latent,
 --gold-alignments, --no-pretrain; the baselines seq2seq and seq2seq2seq train in `sl3.train.whole_demo`.
@@ -29,7 +31,7 @@ from tqdm.auto import tqdm
 from sl3.domain import Demonstration
 from sl3.policies import Policy
 from sl3.segment.boundary_model import BoundaryModel, BoundarySettings, fit_boundary_model
-from sl3.segment.io import Segmentation, read_segmentations, write_segmentations
+from sl3.segment.io import Segmentation, read_segmentations, segmentation_from_json, write_segmentations
 from sl3.segment.metrics import segmentation_metrics
 from sl3.train.align import dp_align
 from sl3.train.checkpoint import MetricsLog, RunState
@@ -44,8 +46,9 @@ from sl3.train.examples import (
 )
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
-from sl3.train.labelling import label_segments, per_demo, segment_items
+from sl3.train.labelling import item_key, label_segments, per_demo, segment_items
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
+from sl3.train.phase_progress import PhaseProgress, fingerprint
 from sl3.train.precision import autocast
 from sl3.train.seeding import phase_seed, seed_everything
 from sl3.train.setup import RunData
@@ -189,7 +192,7 @@ class SL3Trainer:
             new.update({s.demo_id: s for s in self.dp_demos(targets, phase)})
             return new
         annotated = [x for x in targets if x.demo_id in self.data.annotated_ids]
-        new.update({s.demo_id: s for s in self.dp_demos(annotated, f"{phase} annotated")})
+        new.update({s.demo_id: s for s in self.dp_demos(annotated, phase, "dp_annotated")})
         train_ids = {x.demo_id for x in self.data.train_demos}
         fit_on = [x for x in annotated if x.demo_id in train_ids] or annotated
         model = self.boundary_model(fit_on, new, phase)
@@ -198,38 +201,71 @@ class SL3Trainer:
                                                               phase)})
         return new
 
-    def dp_demos(self, targets: Sequence[Demonstration], phase: str) -> list[Segmentation]:
-        """Algorithm 2 for each target (see `dp_segment`), sharded over the ranks; in the targets' order."""
+    def progress(self, phase: str, unit: str, parts: Sequence[str]) -> PhaseProgress:
+        """This rank's record of the finished items of `unit` in `phase` (`sl3.train.phase_progress`)."""
+        return PhaseProgress(self.run_dir / "checkpoints" / phase, unit, self.world.rank,
+                             fingerprint([phase, unit, f"{self.world.rank}/{self.world.size}", *parts]))
+
+    def dp_demos(self, targets: Sequence[Demonstration], phase: str, unit: str = "dp") -> list[Segmentation]:
+        """Algorithm 2 for each target (see `dp_segment`), sharded over the ranks; in the targets' order.
+
+        Each finished demo is recorded (`progress`), so a killed phase resumes after its last one."""
         mine = shard(targets, self.world)
-        unann = [x for x in mine if x.demo_id not in self.data.annotated_ids]
-        cands = self.plan_candidates(unann) if self.cfg.algorithm.relabel_with_plans else {}
+        parts = [f"{x.demo_id}\t{chr(31).join(self.segs[x.demo_id].labels or ())}" for x in mine]
         out: list[Segmentation] = []
         switched = 0
-        ctl = self.policy.controller
-        for demo in tqdm(mine, desc=f"{phase} DP", file=sys.stderr, disable=not self.world.is_main, unit="demo"):
-            old = self.segs[demo.demo_id]
-            annotated = demo.demo_id in self.data.annotated_ids
-            labels = tuple(demo.descriptions if annotated else old.labels or ())
-            score, bounds = self.align(demo, labels)
-            if not annotated and demo.demo_id in cands:
-                plan = tuple(cands[demo.demo_id])
-                # Only a plan with another number of steps is tried: with as many steps as the current
-                # labels it rarely moves a boundary, and each try costs a second scoring of the demo.
-                if plan and len(plan) != len(labels):
-                    p_score, p_bounds = self.align(demo, plan)
-                    with torch.no_grad():
-                        lc = ctl.log_likelihood([demo.goal, demo.goal], [list(labels), list(plan)])
-                    if p_bounds is not None and float(lc[1]) + p_score > float(lc[0]) + score:
-                        labels, score, bounds = plan, p_score, p_bounds
-                        switched += 1
-            if bounds is None:  # no alignment (n < m): keep the previous segmentation
-                out.append(relabel(old, labels or None, "dp"))
-                continue
-            out.append(Segmentation(demo.demo_id, len(demo.actions), bounds, labels, "dp"))
+        with self.progress(phase, unit, parts) as prog:
+            # every unannotated demo's plan, finished or not: batches as in an uninterrupted run, same plans
+            unann = [x for x in mine if x.demo_id not in self.data.annotated_ids]
+            cands = self.plan_candidates(unann) if self.cfg.algorithm.relabel_with_plans else {}
+            for demo in tqdm(mine, desc=f"{phase} {unit}", file=sys.stderr, disable=not self.world.is_main,
+                             unit="demo"):
+                rec = self.reuse(prog, demo.demo_id)
+                if rec is not None:
+                    out.append(rec[0])
+                    switched += rec[1]
+                    continue
+                seg, by_plan = self.dp_demo(demo, cands.get(demo.demo_id))
+                prog.record(demo.demo_id, {"segmentation": seg.to_json(), "flag": by_plan})
+                out.append(seg)
+                switched += by_plan
         merged = unshard(out, len(targets), self.world)
-        self.log.log(phase=phase, event="dp", demos=len(targets),
+        self.log.log(phase=phase if unit == "dp" else f"{phase} annotated", event="dp", demos=len(targets),
                      relabelled_with_plan=int(all_reduce_sum(switched, self.world)))
         return merged
+
+    @staticmethod
+    def reuse(prog: PhaseProgress, demo_id: str) -> tuple[Segmentation, bool] | None:
+        """The (segmentation, flag) an earlier attempt of the phase recorded for `demo_id`, if it is sound."""
+        rec = prog.done.get(demo_id)
+        if rec is None:
+            return None
+        try:
+            seg = segmentation_from_json(rec["segmentation"])
+        except (ValueError, KeyError, TypeError):
+            log.warning("%s: the record of %s is not a segmentation; it is recomputed", prog.path, demo_id)
+            return None
+        return (seg, bool(rec.get("flag"))) if seg.demo_id == demo_id else None
+
+    def dp_demo(self, demo: Demonstration, plan: Sequence[str] | None) -> tuple[Segmentation, bool]:
+        """One demo's Algorithm 2 alignment to its labels, or to pi_C's `plan` where that explains it better
+        (`dp_segment`); and whether the plan was taken."""
+        old = self.segs[demo.demo_id]
+        annotated = demo.demo_id in self.data.annotated_ids
+        labels = tuple(demo.descriptions if annotated else old.labels or ())
+        score, bounds = self.align(demo, labels)
+        by_plan = False
+        # Only a plan with another number of steps is tried: with as many steps as the current labels it
+        # rarely moves a boundary, and each try costs a second scoring of the demo.
+        if not annotated and plan and len(plan) != len(labels):
+            p_score, p_bounds = self.align(demo, plan)
+            with torch.no_grad():
+                lc = self.policy.controller.log_likelihood([demo.goal, demo.goal], [list(labels), list(plan)])
+            if p_bounds is not None and float(lc[1]) + p_score > float(lc[0]) + score:
+                labels, score, bounds, by_plan = tuple(plan), p_score, p_bounds, True
+        if bounds is None:  # no alignment (n < m): keep the previous segmentation
+            return relabel(old, labels or None, "dp"), by_plan
+        return Segmentation(demo.demo_id, len(demo.actions), bounds, labels, "dp"), by_plan
 
     def boundary_model(self, demos: Sequence[Demonstration], segs: dict[str, Segmentation],
                        phase: str) -> BoundaryModel:
@@ -243,24 +279,34 @@ class SL3Trainer:
     def count_segment(self, targets: Sequence[Demonstration], model: BoundaryModel, dp: bool,
                       phase: str) -> list[Segmentation]:
         """The boundary model's segmentation of each unannotated target (with `dp`, pi_E's DP where the
-        model's count equals the labels'), sharded over the ranks; in the targets' order."""
+        model's count equals the labels'), sharded over the ranks; in the targets' order. With `dp` each
+        finished demo is recorded (`progress`), as in `dp_demos`."""
         mine = shard(targets, self.world)
         predicted = model.boundaries([x.actions for x in mine])
         out: list[Segmentation] = []
         changed = aligned = 0
-        for demo, bounds in tqdm(list(zip(mine, predicted)), desc=f"{phase} boundary model", file=sys.stderr,
-                                 disable=not self.world.is_main, unit="demo"):
-            old = self.segs[demo.demo_id]
-            labels = tuple(old.labels or ())
-            if dp and len(bounds) + 1 == len(labels):
-                _, dp_bounds = self.align(demo, labels)
-                if dp_bounds is not None:
-                    out.append(Segmentation(demo.demo_id, len(demo.actions), dp_bounds, labels, "dp"))
-                    aligned += 1
-                    continue
-            changed += len(bounds) + 1 != old.num_segments
-            keep = labels if labels and len(bounds) + 1 == len(labels) else None  # the label phase labels new ones
-            out.append(Segmentation(demo.demo_id, len(demo.actions), tuple(bounds), keep, "boundary_model"))
+        parts = [f"{x.demo_id}\t{chr(31).join(self.segs[x.demo_id].labels or ())}\t{b}"
+                 for x, b in zip(mine, predicted)]
+        with self.progress(phase, "boundary_model", parts if dp else []) as prog:
+            for demo, bounds in tqdm(list(zip(mine, predicted)), desc=f"{phase} boundary model", file=sys.stderr,
+                                     disable=not self.world.is_main, unit="demo"):
+                old = self.segs[demo.demo_id]
+                labels = tuple(old.labels or ())
+                if dp and len(bounds) + 1 == len(labels):
+                    rec = self.reuse(prog, demo.demo_id)
+                    if rec is None:
+                        _, dp_bounds = self.align(demo, labels)
+                        seg = None if dp_bounds is None else Segmentation(demo.demo_id, len(demo.actions), dp_bounds,
+                                                                          labels, "dp")
+                        rec = (seg or old, seg is not None)
+                        prog.record(demo.demo_id, {"segmentation": rec[0].to_json(), "flag": rec[1]})
+                    if rec[1]:
+                        out.append(rec[0])
+                        aligned += 1
+                        continue
+                changed += len(bounds) + 1 != old.num_segments
+                keep = labels if labels and len(bounds) + 1 == len(labels) else None  # the label phase labels new ones
+                out.append(Segmentation(demo.demo_id, len(demo.actions), tuple(bounds), keep, "boundary_model"))
         merged = unshard(out, len(targets), self.world)
         self.log.log(phase=phase, event="boundary_segmentation", demos=len(targets),
                      count_changed=int(all_reduce_sum(changed, self.world)),
@@ -282,9 +328,10 @@ class SL3Trainer:
         rerank = a.label_rerank and not phase.startswith("it1.") and self.policy.executor is not None
         if rerank:
             self.policy.executor.eval()
-        with autocast(self.cfg.optim.precision, self.cfg.device):
+        parts = [f"batch 64 beam {a.label_beam} rerank {rerank}", *(item_key(it) for it in items)]
+        with autocast(self.cfg.optim.precision, self.cfg.device), self.progress(phase, "labels", parts) as prog:
             texts = label_segments(q, items, 64, a.label_beam, self.policy.executor if rerank else None, d.store,
-                                   desc=f"{phase} q", show=self.world.is_main)
+                                   desc=f"{phase} q", show=self.world.is_main, progress=prog)
         for x, lab in zip(mine, per_demo(mine, self.segs, where, texts)):
             out.append(relabel(self.segs[x.demo_id], lab))
         merged = unshard(out, len(targets), self.world)

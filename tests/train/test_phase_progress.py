@@ -1,0 +1,82 @@
+"""The record of finished items inside a DP or labelling phase: what is recorded is what a resumed phase
+reads back; a torn last line, a damaged line or a log written for other work is never trusted."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import pytest
+
+from sl3.train.phase_progress import PhaseProgress, fingerprint
+
+
+def test_records_round_trip_and_are_reused(tmp_path: Path) -> None:
+    fp = fingerprint(["a", "b"])
+    with PhaseProgress(tmp_path, "dp", 0, fp, flush_every=0.0) as prog:
+        assert prog.done == {}
+        prog.record("a", {"segmentation": {"boundaries": [2, 5]}, "flag": True})
+    again = PhaseProgress(tmp_path, "dp", 0, fp)
+    assert again.done == {"a": {"segmentation": {"boundaries": [2, 5]}, "flag": True}}
+    assert again.path == tmp_path / "dp.rank0.jsonl"
+    with again:
+        again.record("b", ["x", "y"])
+    assert PhaseProgress(tmp_path, "dp", 0, fp).done == {"a": {"segmentation": {"boundaries": [2, 5]},
+                                                                "flag": True}, "b": ["x", "y"]}
+
+
+def test_the_fingerprint_tells_works_apart() -> None:
+    assert fingerprint(["a", "b"]) == fingerprint(["a", "b"])
+    assert fingerprint(["a", "b"]) != fingerprint(["b", "a"])
+    assert fingerprint(["ab"]) != fingerprint(["a", "b"])
+
+
+def test_a_log_of_other_work_is_restarted(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    with PhaseProgress(tmp_path, "labels", 1, fingerprint(["x"])) as prog:
+        prog.record("0", ["a"])
+    with caplog.at_level(logging.WARNING):
+        other = PhaseProgress(tmp_path, "labels", 1, fingerprint(["y"]))
+    assert other.done == {}
+    assert "written for other work" in caplog.text and "labels.rank1.jsonl" in caplog.text
+    with other:
+        pass  # the foreign records do not stay behind the new header
+    assert PhaseProgress(tmp_path, "labels", 1, fingerprint(["x"])).done == {}
+
+
+def test_a_torn_last_line_is_recomputed_not_trusted(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    fp = fingerprint(["k"])
+    with PhaseProgress(tmp_path, "dp", 0, fp) as prog:
+        prog.record("d1", [1])
+        prog.record("d2", [2])
+    path = tmp_path / "dp.rank0.jsonl"
+    path.write_text(path.read_text()[:-6])  # the kill cut the last record short
+    with caplog.at_level(logging.WARNING):
+        prog = PhaseProgress(tmp_path, "dp", 0, fp)
+    assert prog.done == {"d1": [1]}
+    assert "torn by the kill" in caplog.text
+    with prog:
+        prog.record("d2", [2])
+    lines = path.read_text().splitlines()
+    assert [json.loads(x) for x in lines[1:]] == [{"key": "d1", "value": [1]}, {"key": "d2", "value": [2]}]
+
+
+def test_a_damaged_middle_line_stops_the_reuse_there(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    fp = fingerprint(["k"])
+    with PhaseProgress(tmp_path, "dp", 0, fp) as prog:
+        for k in "abc":
+            prog.record(k, k)
+    path = tmp_path / "dp.rank0.jsonl"
+    lines = path.read_text().splitlines()
+    lines[2] = '{"value": "b"}'
+    path.write_text("\n".join(lines) + "\n")
+    with caplog.at_level(logging.WARNING):
+        assert PhaseProgress(tmp_path, "dp", 0, fp).done == {"a": "a"}
+    assert "line 3" in caplog.text
+
+
+def test_unreadable_bytes_restart_the_work(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    (tmp_path / "dp.rank0.jsonl").write_bytes(b"\xff\xfe\x00garbage")
+    with caplog.at_level(logging.WARNING):
+        assert PhaseProgress(tmp_path, "dp", 0, fingerprint([])).done == {}
+    assert "cannot be read" in caplog.text
