@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import re
 import subprocess
 import sys
@@ -17,8 +18,16 @@ MAX_LINES = 450
 
 
 def test_import_contracts_hold() -> None:
-    # the contracts live in pyproject.toml ([tool.importlinter]); 0 = every contract kept
-    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+    # the contracts live in pyproject.toml ([tool.importlinter]); 0 = every contract kept. import-linter
+    # configures logging with disable_existing_loggers, which would silence sl3's loggers (and every caplog
+    # check) in the tests that follow: their state is put back.
+    loggers = [lg for lg in logging.root.manager.loggerDict.values() if isinstance(lg, logging.Logger)]
+    disabled = [lg.disabled for lg in loggers]
+    try:
+        assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+    finally:
+        for lg, was in zip(loggers, disabled):
+            lg.disabled = was
 
 
 def test_no_source_file_over_the_limit() -> None:

@@ -178,6 +178,7 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"algorithm.gold_alignments": True},
     {"model.pretrained": False},
     {"algorithm.segment_count": "model_dp"},
+    {"algorithm.replayed_runs": True},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
@@ -190,6 +191,11 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
     if flags.get("algorithm.gold_alignments"):
         acc = seg_accuracy(run)
         assert acc and all(v == 1.0 for v in acc.values())
+    if flags.get("algorithm.replayed_runs"):
+        recs = [r for r in read_metrics(run) if r.get("event") == "replayed_runs"]
+        assert [r["phase"] for r in recs] == ["it1.update", "it2.update"]
+        assert all(r["examples"] > 0 and r["runs"] > 0 for r in recs), recs
+        assert (run / "replayed_runs.npz").exists()
     if "algorithm.segment_count" in flags:
         recs = read_metrics(run)
         fit = [r for r in recs if r.get("event") == "boundary_model"]

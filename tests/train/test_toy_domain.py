@@ -66,3 +66,14 @@ def test_toy_domain_segments_held_out_demos(toy_run: Path) -> None:
             ns.append(len(d.actions))
     acc = segmentation_metrics(pred, gold, ns)["accuracy"]
     assert acc >= 0.95, acc
+
+
+def test_replayed_runs_on_a_domain_without_them_is_a_usage_error_before_training(tmp_path: Path) -> None:
+    from sl3.errors import UsageError
+
+    cfg = toy_config()
+    cfg.algorithm.replayed_runs = True
+    with pytest.raises(UsageError, match="replays no runs"):
+        train(cfg, tmp_path / "run", domain=CorridorDomain())
+    assert not (tmp_path / "run" / "metrics.jsonl").exists() or "it1.segment" not in (
+        tmp_path / "run" / "metrics.jsonl").read_text()

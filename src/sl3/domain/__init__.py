@@ -3,7 +3,7 @@
 from sl3.domain.actions import ActionLanguage, ActionSpec
 from sl3.domain.demonstration import Demonstration
 from sl3.domain.interface import Domain, OnlineDomain
-from sl3.domain.observations import Observations, ObservationSource, ObservationSpec
+from sl3.domain.observations import Observations, ObservationSource, ObservationSpec, ReplayedRuns, UnionSource
 
 __all__ = ["ActionLanguage", "ActionSpec", "Demonstration", "Domain", "ObservationSource", "OnlineDomain", "ObservationSpec",
-           "Observations"]
+           "Observations", "ReplayedRuns", "UnionSource"]

@@ -108,3 +108,40 @@ class ObservationSource(Protocol):
     def demo(self, episode_id: str) -> Observations: ...
 
     def segment(self, episode_id: str, start: int, n_actions: int) -> Observations: ...
+
+
+@dataclass(frozen=True)
+class ReplayedRuns:
+    """Observations of runs of a demonstration's actions replayed from other states than the demonstrator's
+    (ALFRED: its interactions from the navigation planner's poses, `sl3.sim.relocate`), as extra examples
+    for pi_E. ``spans[episode_id][start] = (key, n_actions)``: actions start .. start + n_actions - 1 of the
+    episode were replayed, and ``store`` holds their n_actions + 1 observation rows under ``key``."""
+
+    store: ObservationSource
+    spans: dict[str, dict[int, tuple[str, int]]]
+
+    @property
+    def count(self) -> int:
+        return sum(len(v) for v in self.spans.values())
+
+
+class UnionSource:
+    """Several `ObservationSource`s as one: an episode id is looked up in each, in order."""
+
+    def __init__(self, *sources: ObservationSource) -> None:
+        self.sources = sources
+
+    def _find(self, episode_id: str) -> ObservationSource:
+        for s in self.sources:
+            if episode_id in s:
+                return s
+        raise KeyError(f"no observations of episode {episode_id!r}")
+
+    def __contains__(self, episode_id: object) -> bool:
+        return any(episode_id in s for s in self.sources)
+
+    def demo(self, episode_id: str) -> Observations:
+        return self._find(episode_id).demo(episode_id)
+
+    def segment(self, episode_id: str, start: int, n_actions: int) -> Observations:
+        return self._find(episode_id).segment(episode_id, start, n_actions)

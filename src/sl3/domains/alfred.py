@@ -21,7 +21,7 @@ from sl3.alfred.data import load_split
 from sl3.alfred.demos import Demonstration, build_demonstrations
 from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.records import Trajectory
-from sl3.domain import ObservationSpec, Observations
+from sl3.domain import ObservationSpec, Observations, ReplayedRuns
 from sl3.domains.cache_check import open_valid_cache
 from sl3.domains.alfred_language import AlfredLanguage
 from sl3.sim import observation as ob
@@ -125,6 +125,37 @@ class AlfredDomain:
     def observations(self, demos: Sequence[Demonstration], cache: Path) -> ObservationStore:
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         return build_store(trajs.values(), self.data_dir, cache)
+
+    def replayed_runs(self, demos: Sequence[Demonstration], cache: Path) -> ReplayedRuns:
+        """pi_E's extra observations: every interaction run of the demos' trajectories replayed from the
+        navigation planner's pose (`sl3.sim.relocate`), cached in `cache` (built where it is missing,
+        damaged or lacks one of the trajectories). Keys: "{task_id}@{start}"."""
+        from sl3.sim.relocate import relocate_all
+        from sl3.sim.replay import ObservationCache, write_observation_cache
+        from sl3.sim.scene import SceneLibrary
+
+        trajs = {d.trajectory.task_id: d.trajectory for d in demos}
+        cache = Path(cache)
+        opened = None
+        if cache.exists():
+            opened, problem = open_valid_cache(cache)
+            if opened is None:
+                log.warning("replayed-runs cache %s is damaged (%s); it is built again", cache, problem)
+            elif not set(trajs) <= set(opened.meta.get("trajectories", ())):
+                opened = None
+        if opened is None:
+            log.info("replaying the interactions of %d trajectories from the planner's poses (cached in %s) ...",
+                     len(trajs), cache)
+            relocs, outcomes = relocate_all(list(trajs.values()), SceneLibrary(self.data_dir))
+            log.info("interaction runs from the planner's poses: %s", dict(sorted(outcomes.items())))
+            write_observation_cache(cache, "train-planner-poses", relocs,
+                                    {"trajectories": sorted(trajs), "outcomes": dict(outcomes)})
+            opened = ObservationCache(cache)
+        spans: dict[str, dict[int, tuple[str, int]]] = {}
+        for key in opened:
+            task, start = key.rsplit("@", 1)
+            spans.setdefault(task, {})[int(start)] = (key, opened.num_steps(key) - 1)
+        return ReplayedRuns(ObservationStore(opened), spans)
 
     # ------------------------------------------------------------------ online evaluation (OnlineDomain)
 

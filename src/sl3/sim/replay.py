@@ -23,7 +23,7 @@ import multiprocessing as mp
 import sys
 import time
 from collections import Counter
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -134,14 +134,50 @@ def replay_trajectory(
 _G: dict[str, Any] = {}
 
 
-def _work(args: tuple[int, int, bool]) -> list[TrajectoryReplay]:
-    lo, hi, keep = args
+def _work(args: tuple[int, int]) -> list[Any]:
+    lo, hi = args
     lib: SceneLibrary = _G["lib"]
-    out = []
+    fn = _G["fn"]
+    out: list[Any] = []
     for t in _G["trajs"][lo:hi]:
-        world = World(lib.for_trajectory(t), t, lib.constants)
-        out.append(replay_trajectory(world, t, keep_obs=keep))
+        out.extend(fn(lambda tr: World(lib.for_trajectory(tr), tr, lib.constants), t))
     return out
+
+
+def map_trajectories(trajectories: Sequence[Trajectory], lib: SceneLibrary,
+                     fn: Callable[[Callable[[Trajectory], World], Trajectory], Sequence[Any]], workers: int = 2,
+                     progress: bool = True, desc: str = "replay") -> list[Any]:
+    """fn(make_world, trajectory) for every trajectory, results concatenated in order; over `workers`
+    forked processes (chunks of 50) where the platform forks, else in this one."""
+    lib.floor_plans  # build / load the scene cache before forking  # noqa: B018
+    lib.prepare(trajectories)
+    _G["lib"], _G["trajs"], _G["fn"] = lib, list(trajectories), fn
+    n = len(trajectories)
+    chunk = 50
+    jobs = [(lo, min(n, lo + chunk)) for lo in range(0, n, chunk)]
+    results: list[Any] = []
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        tqdm = None
+    bar = tqdm(total=n, disable=not progress, file=sys.stderr, desc=desc) if tqdm else None
+    try:
+        if workers > 1 and n > chunk and "fork" in mp.get_all_start_methods():
+            with mp.get_context("fork").Pool(workers) as pool:
+                for (lo, hi), part in zip(jobs, pool.imap(_work, jobs)):
+                    results.extend(part)
+                    if bar:
+                        bar.update(hi - lo)
+        else:
+            for lo, hi in jobs:
+                results.extend(_work((lo, hi)))
+                if bar:
+                    bar.update(hi - lo)
+    finally:
+        if bar:
+            bar.close()
+        _G.clear()
+    return results
 
 
 def replay_all(
@@ -151,34 +187,8 @@ def replay_all(
     keep_obs: bool = True,
     progress: bool = True,
 ) -> list[TrajectoryReplay]:
-    lib.floor_plans  # build / load the scene cache before forking  # noqa: B018
-    lib.prepare(trajectories)
-    _G["lib"], _G["trajs"] = lib, list(trajectories)
-    n = len(trajectories)
-    chunk = 50
-    jobs = [(lo, min(n, lo + chunk), keep_obs) for lo in range(0, n, chunk)]
-    results: list[TrajectoryReplay] = []
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        tqdm = None
-    bar = tqdm(total=n, disable=not progress, file=sys.stderr, desc="replay") if tqdm else None
-    if workers > 1 and n > chunk and "fork" in mp.get_all_start_methods():
-        with mp.get_context("fork").Pool(workers) as pool:
-            for part in pool.imap(_work, jobs):
-                results.extend(part)
-                if bar:
-                    bar.update(len(part))
-    else:
-        for j in jobs:
-            part = _work(j)
-            results.extend(part)
-            if bar:
-                bar.update(len(part))
-    if bar:
-        bar.close()
-    _G.clear()
-    return results
+    return map_trajectories(trajectories, lib, lambda make, t: [replay_trajectory(make(t), t, keep_obs=keep_obs)],
+                            workers, progress)
 
 
 def summarize(split: str, results: Sequence[TrajectoryReplay], wall_s: float | None = None) -> dict[str, Any]:
@@ -206,7 +216,10 @@ def summarize(split: str, results: Sequence[TrajectoryReplay], wall_s: float | N
 
 
 # ----------------------------------------------------------------------------------------------- cache
-def write_observation_cache(path: Path | str, split: str, results: Sequence[TrajectoryReplay]) -> Path:
+def write_observation_cache(path: Path | str, split: str, results: Sequence[Any],
+                            extra_meta: Mapping[str, Any] | None = None) -> Path:
+    """Write the compact observations of `results` (anything with .task_id and .obs in TrajectoryReplay's
+    form; those without obs are left out); `extra_meta` goes into the meta JSON beside the widths."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     res = [r for r in results if r.obs is not None]
@@ -228,6 +241,7 @@ def write_observation_cache(path: Path | str, split: str, results: Sequence[Traj
         "k_max": ob.MAX_OBJECTS,
         "object_features": ob.OBJECT_FEATURES,
         "state_features": ob.STATE_FEATURES,
+        **(extra_meta or {}),
     }
     arrays = dict(
         task_ids=np.asarray([r.task_id for r in res]),

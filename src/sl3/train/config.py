@@ -97,6 +97,10 @@ class AlgorithmConfig:
     # alignments segments it, sl3.segment.boundary_model), "model_dp" (the same, with pi_E's DP placing the
     # boundaries wherever the model's count equals the labels'). Measured in docs/training.md, "The latent loop"
     segment_count: str = "labels"
+    # pi_E also learns from runs of the demos' actions that the domain replays from other states than the
+    # demonstrator's (ALFRED: every interaction run from the navigation planner's pose, sl3.sim.relocate;
+    # issue 12 part 3), each where a segment of the current segmentation starts at such a run and ends in it
+    replayed_runs: bool = False
 
 
 @dataclass

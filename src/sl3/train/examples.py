@@ -8,7 +8,7 @@ their given descriptions; unannotated ones get q's labels (paper §3, "Labeling"
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from sl3.domain import ActionSpec, Demonstration
 from sl3.segment.io import Segmentation
@@ -83,3 +83,17 @@ def proposal_examples(d: Demonstration, s: Segmentation) -> list[ProposalExample
     if s.labels is None:
         raise ValueError(f"{d.demo_id}: segmentation has no labels")
     return [ProposalExample(g, seg, nxt, lab) for (g, seg, nxt), lab in zip(proposal_inputs(d, s), s.labels)]
+
+
+def replayed_examples(d: Demonstration, s: Segmentation, spans: Mapping[int, tuple[str, int]]) -> list[SegmentExample]:
+    """pi_E's extra examples of demonstration `d`: each labelled segment of `s` that starts where a replayed
+    run starts and ends inside it, with the run's observations (`spans[start] = (key, n_actions)`, as in
+    `sl3.domain.ReplayedRuns`; the run's row 0 is the observation before the segment's first action)."""
+    if s.labels is None:
+        raise ValueError(f"{d.demo_id}: segmentation has no labels")
+    out = []
+    for (a, b), lab in zip(s.segments(), s.labels):
+        run = spans.get(a)
+        if run is not None and b - a <= run[1]:
+            out.append(SegmentExample(lab, d.actions[a:b], run[0], 0))
+    return out
