@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from sl3.cli import main
-from sl3.evaluate.experiments import Claim, claims_for, experiments_for, judge, seed_stats
+from sl3.evaluate.experiments import Claim, claims_for, experiments_for, judge, seed_stats, summarise, write_experiments_report
 
 
 def test_the_plan_has_every_fraction_and_the_ablations():
@@ -35,18 +35,32 @@ def test_seed_statistics_and_verdicts():
     assert not judge(Claim("c", "a", "t"), stats)["held"]
 
 
+def test_a_partial_summary_has_the_finished_seeds_in_order_and_says_it_is_partial(tmp_path: Path):
+    exps = experiments_for(False, (0.1, 1.0))
+    found = {"(SL)^3 (10%)": {2: 0.3, 0: 0.5}, "(SL)^3 (100%)": {0: 0.7, 1: 0.6, 2: 0.8}}
+    s = summarise("quick", "valid_seen", 60, 3, exps, found)
+    assert not s["complete"] and list(s["rows"]) == ["(SL)^3 (10%)", "(SL)^3 (100%)"]
+    assert s["rows"]["(SL)^3 (10%)"]["values"] == [0.5, 0.3]  # by seed, not by finishing order
+    assert [c["claim"] for c in s["claims"]] == ["(SL)^3 (100%) > (SL)^3 (10%)"]  # only rows present
+    assert "**Partial:**" in write_experiments_report(tmp_path, s).read_text()
+    full = {e.name: {0: 0.5, 1: 0.5, 2: 0.5} for e in exps}
+    assert summarise("quick", "valid_seen", 60, 3, exps, full)["complete"]
+
+
 @pytest.mark.slow
 def test_reproduce_experiments_on_micro(tmp_path: Path, data_dir: Path, capsys: pytest.CaptureFixture[str]):
     out = tmp_path / "exp"
     args = ["reproduce", "--preset", "micro", "--experiments", "--fractions", "0.5", "--seeds", "1", "--epochs", "1",
             "--limit", "3", "--out", str(out), "--data", str(data_dir), "--json"]
     capsys.readouterr()
-    assert main(args) == 0
+    assert main([*args, "--jobs", "2"]) == 0  # the three runs trained two at a time, in worker processes
     summary = json.loads(capsys.readouterr().out)
+    assert summary["complete"]
     assert set(summary["rows"]) == {"(SL)^3 (50%)", "no-latent", "(SL)^3 (ground-truth alignments)"}
     assert all(r["seeds"] == 1 and 0.0 <= r["mean"] <= 1.0 for r in summary["rows"].values())
     assert (out / "experiments.md").read_text().count("|") > 10
     assert (out / "supervision_seeds.png").stat().st_size > 1000
-    assert main(args) == 0  # everything reused: no run trained again
+    assert main(args) == 0  # everything reused, one job at a time: no run trained again
     assert json.loads(capsys.readouterr().out)["rows"] == summary["rows"]
+    assert main(["reproduce", "--preset", "micro", "--jobs", "2", "--out", str(out)]) == 2  # variants: serial
     assert main(["reproduce", "--preset", "micro", "--experiments", "--fractions", "7", "--out", str(out)]) == 2

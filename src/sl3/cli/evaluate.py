@@ -64,6 +64,9 @@ def register(sub: Any) -> None:
                     help="the supervision curve and the ablations over --seeds seeds instead of the report's variants")
     rp.add_argument("--fractions", type=_fractions, default=None, metavar="F,F,...",
                     help="annotated fractions of the supervision curve (default 0.01,0.02,0.05,0.1,0.2,0.5,1)")
+    rp.add_argument("--jobs", type=positive_int, default=1,
+                    help="with --experiments: runs trained at once, each in its own process (2 on 2 cores nearly "
+                         "doubles the throughput of the quick preset)")
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=_reproduce)
 
@@ -181,6 +184,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     from sl3.evaluate.report_inputs import check_runs, drop_damaged_results
     from sl3.train.config import epochs_overrides
 
+    if args.jobs > 1 and not args.experiments:
+        raise UsageError("--jobs runs the --experiments in parallel; the report's variants train one at a time")
     out = Path(args.out or f"runs/reproduce-{args.preset}")
     check_runs(out)  # a damaged trained run stops here, with what to do
     drop_damaged_results(out, args.split)  # a damaged cached evaluation is computed again
@@ -191,7 +196,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
         limit = args.limit if args.limit is not None else {"quick": 60, "micro": 8}.get(args.preset)
         summary = run_experiments(args.preset, out, args.data, args.split, limit, args.seeds, extra,
-                                  args.fractions or FRACTIONS)
+                                  args.fractions or FRACTIONS, jobs=args.jobs)
         emit(summary, args.json, lambda r: f"report: {out / 'experiments.md'}\n" + "\n".join(
             f"{c['claim']}: {'held' if c['held'] else 'not held'}" for c in r["claims"]))
         return 0

@@ -11,7 +11,11 @@ The metric is Table 3's: offline subtask accuracy, Avg over the subtask types (t
 from __future__ import annotations
 
 import json
+import logging
+import multiprocessing
+import os
 import statistics
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -83,31 +87,103 @@ def offline_avg(result: dict[str, Any]) -> float | None:
     return avg_rate(by_type).get("rate") if by_type else None
 
 
-def run_experiments(preset: str, out: Path, data: str | None, split: str, limit: int | None, seeds: int,
-                    extra: dict[str, Any] | None = None, fractions: Sequence[float] = FRACTIONS) -> dict[str, Any]:
-    """Train and evaluate every (experiment, seed); write experiments.md / .json and the curve; the summary."""
+def run_key(e: Experiment, seed: int) -> str:
+    """The name of an (experiment, seed)'s run directory and cached evaluation."""
+    return e.key if seed == 0 else f"{e.key}-seed{seed}"
+
+
+def run_one(preset: str, e: Experiment, seed: int, out: Path, data: str | None, split: str, limit: int | None,
+            extra: dict[str, Any] | None) -> tuple[str, int, float | None]:
+    """Train (or reuse, or resume) one (experiment, seed) and score it offline: (row name, seed, offline Avg)."""
     from sl3.evaluate.report import Variant, evaluate_variant, train_variant
+
+    run_dir = train_variant(preset, Variant(e.name, e.key, e.overrides), out, data, seed, extra)
+    res = evaluate_variant(run_dir, out, run_key(e, seed), split, data, limit, ("offline",))
+    return e.name, seed, offline_avg(res)
+
+
+def _run_in_worker(threads: int, *args: Any) -> tuple[str, int, float | None]:
+    """`run_one` in a spawned worker process: its own thread budget and a log prefix naming its run."""
+    import torch
+
+    from sl3.logs import setup_logging
+
+    torch.set_num_threads(threads)
+    setup_logging()
+    key = run_key(args[1], args[2])
+    for h in logging.getLogger("sl3").handlers:
+        h.setFormatter(logging.Formatter(f"[{key}] %(message)s"))
+    return run_one(*args)
+
+
+def prepare_seed_caches(preset: str, out: Path, data: str | None, seeds: int) -> None:
+    """Build every seed's train observations before parallel jobs start, so no two jobs replay the same ones."""
+    from sl3.evaluate.report import seed_obs_cache
+    from sl3.train.config import preset_config
+    from sl3.train.run import run_domain
+    from sl3.train.setup import subset_demos
+
+    for seed in range(seeds):
+        cfg = preset_config(preset, {"data.dir": data, "seed": seed})
+        domain = run_domain(cfg)
+        domain.observations(subset_demos(domain.demonstrations("train"), cfg.data.max_demos, seed),
+                            seed_obs_cache(out, seed))
+
+
+def run_experiments(preset: str, out: Path, data: str | None, split: str, limit: int | None, seeds: int,
+                    extra: dict[str, Any] | None = None, fractions: Sequence[float] = FRACTIONS,
+                    jobs: int = 1) -> dict[str, Any]:
+    """Train and evaluate every (experiment, seed), `jobs` at a time; write experiments.md / .json and the
+    curve after every finished run (so a long run stopped halfway leaves the seeds it has); the summary.
+
+    Runs go seed by seed (every experiment of seed 0 first), so the table is whole for the first seeds early.
+    With jobs > 1 each job is a spawned process with cores // jobs torch threads: the quick models are too
+    small for two threads to pay, two processes nearly double the throughput on 2 cores.
+    """
     from sl3.train.config import preset_config
 
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     pretrained = preset_config(preset).model.backbone != "tiny"
-    obs_cache = out / "observations-train.npz"
-    per_seed: dict[str, list[float]] = {}
-    for e in experiments_for(pretrained, fractions):
-        for seed in range(seeds):
-            run_dir = train_variant(preset, Variant(e.name, e.key, e.overrides), out, data, seed, obs_cache, extra)
-            key = e.key if seed == 0 else f"{e.key}-seed{seed}"
-            res = evaluate_variant(run_dir, out, key, split, data, limit, ("offline",))
-            v = offline_avg(res)
-            if v is not None:
-                per_seed.setdefault(e.name, []).append(v)
-    stats = {name: seed_stats(v) for name, v in per_seed.items()}
-    verdicts = [judge(c, stats) for c in claims_for(list(stats))]
-    summary = {"preset": preset, "split": split, "limit": limit, "seeds": seeds, "metric": "offline Avg",
-               "rows": stats, "claims": verdicts}
-    (out / "experiments.json").write_text(json.dumps(summary, indent=1))
-    write_experiments_report(out, summary)
+    exps = experiments_for(pretrained, fractions)
+    todo = [(e, seed) for seed in range(seeds) for e in exps]
+    found: dict[str, dict[int, float]] = {}
+    summary: dict[str, Any] = {}
+
+    def record(name: str, seed: int, value: float | None) -> None:
+        if value is not None:
+            found.setdefault(name, {})[seed] = value
+        summary.clear()
+        summary.update(summarise(preset, split, limit, seeds, exps, found))
+        (out / "experiments.json").write_text(json.dumps(summary, indent=1))
+        write_experiments_report(out, summary)
+
+    if jobs == 1:
+        for e, seed in todo:
+            record(*run_one(preset, e, seed, out, data, split, limit, extra))
+        return summary
+    prepare_seed_caches(preset, out, data, seeds)
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_run_in_worker, threads, preset, e, seed, out, data, split, limit, extra)
+                   for e, seed in todo]
+        try:
+            for f in as_completed(futures):
+                record(*f.result())
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)  # the running jobs checkpoint; the rest never start
+            raise
     return summary
+
+
+def summarise(preset: str, split: str, limit: int | None, seeds: int, exps: Sequence[Experiment],
+              found: dict[str, dict[int, float]]) -> dict[str, Any]:
+    """The rows (in the plan's order, seeds in order) and the verdicts of the runs finished so far."""
+    stats = {e.name: seed_stats([found[e.name][s] for s in sorted(found[e.name])]) for e in exps if e.name in found}
+    verdicts = [judge(c, stats) for c in claims_for(list(stats))]
+    complete = all(len(found.get(e.name, {})) == seeds for e in exps)
+    return {"preset": preset, "split": split, "limit": limit, "seeds": seeds, "metric": "offline Avg",
+            "complete": complete, "rows": stats, "claims": verdicts}
 
 
 def write_experiments_report(out: Path, summary: dict[str, Any]) -> Path:
@@ -124,10 +200,14 @@ def write_experiments_report(out: Path, summary: dict[str, Any]) -> Path:
     lines = [f"# The paper's experiments at the `{summary['preset']}` scale, {summary['split']}", "",
              f"Offline subtask accuracy, Avg over the subtask types (Table 3's metric), "
              f"{summary['seeds']} seed(s) per row; spread = min–max over seeds.", "",
-             md_table(["row", "mean", "sd", "spread", "seeds", "paper"], rows), "",
-             "## The paper's orderings", "",
-             "held: the mean is higher as the paper says; clear: every seed of the first above every seed of the "
-             "second.", "", md_table(["claim", "source", "verdict", "clear", "difference (points)"], claims), ""]
+             md_table(["row", "mean", "sd", "spread", "seeds", "paper"], rows), ""]
+    if not summary.get("complete", True):
+        lines += ["**Partial:** not every row has all its seeds yet; the same command continues (finished runs "
+                  "are reused, an unfinished one resumes).", ""]
+    lines += ["## The paper's orderings", "",
+              "held: the mean is higher as the paper says; clear: every seed of the first above every seed of "
+              "the second.", "", md_table(["claim", "source", "verdict", "clear", "difference (points)"], claims),
+              ""]
     fig = write_supervision_seeds(summary, out / "supervision_seeds.png")
     if fig:
         lines += ["![supervision curve](supervision_seeds.png)", "",

@@ -57,7 +57,13 @@ def _finished(run_dir: Path, cfg: TrainConfig) -> bool:
     return phases(cfg)[-1] in RunState.load(run_dir).done
 
 
-def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: int, obs_cache: Path,
+def seed_obs_cache(out: Path, seed: int) -> Path:
+    """The train observations shared by every run of one seed: a seed draws its own subset of demos
+    (`data.max_demos`), so seeds sharing one file would rebuild it in turn, and parallel jobs would race."""
+    return Path(out) / ("observations-train.npz" if seed == 0 else f"observations-train-seed{seed}.npz")
+
+
+def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: int,
                   extra: dict[str, Any] | None = None) -> Path:
     from sl3.train.config import preset_config
     from sl3.train.run import train
@@ -69,7 +75,7 @@ def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: in
         return run_dir
     resume = (run_dir / "config.json").exists() and bool(RunState.load(run_dir).done)
     log.info("[reproduce] training %s (%s) in %s", v.name, "resuming" if resume else "new", run_dir)
-    train(cfg, run_dir, resume=resume, obs_cache=obs_cache)
+    train(cfg, run_dir, resume=resume, obs_cache=seed_obs_cache(out, seed))
     return run_dir
 
 
@@ -107,13 +113,12 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
     out.mkdir(parents=True, exist_ok=True)
     if limit is None and preset in ("quick", "micro"):
         limit = 60 if preset == "quick" else 8
-    obs_cache = out / "observations-train.npz"
     results: dict[str, list[dict[str, Any]]] = {}
     curves: dict[str, list[dict[str, Any]]] = {}
     run_dirs: dict[str, Path] = {}
     for v in variants_for(preset):
         for seed in range(seeds):
-            run_dir = train_variant(preset, v, out, data, seed, obs_cache, extra)
+            run_dir = train_variant(preset, v, out, data, seed, extra)
             run_dirs.setdefault(v.name, run_dir)
             key = v.key if seed == 0 else f"{v.key}-seed{seed}"
             sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner", "ladder")
@@ -124,7 +129,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
     if preset not in ("quick", "micro"):
         for f in SUPERVISION_FRACTIONS:
             v = Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"data.fraction": f})
-            run_dir = train_variant(preset, v, out, data, 0, obs_cache, extra)
+            run_dir = train_variant(preset, v, out, data, 0, extra)
             supervision[f] = evaluate_variant(run_dir, out, v.key, split, data, limit, ("offline",))["offline"]
     wall = time.time() - t0
     report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds, data)
