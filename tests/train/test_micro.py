@@ -179,6 +179,7 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"model.pretrained": False},
     {"algorithm.segment_count": "model_dp"},
     {"algorithm.replayed_runs": True},
+    {"algorithm.segment_count": "model"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
@@ -201,7 +202,12 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
         fit = [r for r in recs if r.get("event") == "boundary_model"]
         seg = [r for r in recs if r.get("event") == "boundary_segmentation"]
         assert [r["phase"] for r in fit] == ["it2.segment"] and len(fit[0]["epoch_loss"]) == 8
-        assert seg[0]["demos"] >= len(json.loads((run / "manifest.json").read_text())["unannotated"])
+        manifest = json.loads((run / "manifest.json").read_text())
+        # dev demos are segmented with train's (micro has dp_dev on, as the default preset does)
+        dev_annotated = max(1, round(cfg.data.fraction * len(manifest["dev"])))  # as sl3.train.setup draws them
+        assert seg[0]["demos"] == len(manifest["unannotated"]) + len(manifest["dev"]) - dev_annotated
+        if flags["algorithm.segment_count"] == "model":
+            assert seg[0]["dp_aligned"] == 0  # the model alone sets boundaries
         labels = [json.loads(x) for x in (run / "segmentations" / "it2.jsonl").read_text().splitlines()]
         # after the label phase every segment has a label, whatever count the boundary model chose
         assert all(len(s["labels"]) == len(s["boundaries"]) + 1 for s in labels)

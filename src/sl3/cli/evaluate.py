@@ -65,8 +65,8 @@ def register(sub: Any) -> None:
     rp.add_argument("--fractions", type=_fractions, default=None, metavar="F,F,...",
                     help="annotated fractions of the supervision curve (default 0.01,0.02,0.05,0.1,0.2,0.5,1)")
     rp.add_argument("--jobs", type=positive_int, default=1,
-                    help="with --experiments: runs trained at once, each in its own process (2 on 2 cores nearly "
-                         "doubles the throughput of the quick preset)")
+                    help="with --experiments: runs trained at once, each in its own process with cores/N torch "
+                         "threads (default 1)")
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=_reproduce)
 

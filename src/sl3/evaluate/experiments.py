@@ -137,8 +137,8 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
     curve after every finished run (so a long run stopped halfway leaves the seeds it has); the summary.
 
     Runs go seed by seed (every experiment of seed 0 first), so the table is whole for the first seeds early.
-    With jobs > 1 each job is a spawned process with cores // jobs torch threads: the quick models are too
-    small for two threads to pay, two processes nearly double the throughput on 2 cores.
+    With jobs > 1 each job is a spawned process with cores // jobs torch threads (the quick models are
+    small, so one process a core keeps the cores busier than two threads in one; measured in docs/training.md).
     """
     from sl3.train.config import preset_config
 

@@ -230,10 +230,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     # are what that budget buys; each update phase still stops early on the dev split.
     # On all of train the unannotated demos' number of segments comes from the boundary model fit to the
     # ~2,000 annotated demos' alignments (docs/training.md, "The latent loop"); the quick preset's ~180
-    # annotated demos have not been measured for it, so it keeps the paper's count.
+    # annotated demos have not been measured for it, so it keeps the paper's count. The dev demos are segmented
+    # as train's are (dp_dev): early stopping must score pi_E on segments like those it trains on, and with the
+    # boundary model only the 159 annotated dev demos take a DP.
     "default": {"model": {"d_model": 64, "layers": 2},
                 "optim": {"max_epochs": 4, "q_epochs": 2, "controller_epochs": 4, "q_init_epochs": 8},
-                "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False, "segment_count": "model"},
+                "algorithm": {"iterations": 2, "final_q_update": False, "segment_count": "model"},
                 "data": {"max_demos": None}},
     "paper": {"model": {"backbone": "minilm"},
               "optim": {"batch_size": 16, "max_epochs": 10, "q_epochs": 8, "controller_epochs": 8},

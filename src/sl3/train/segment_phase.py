@@ -6,6 +6,7 @@ finished demo is recorded (`sl3.train.phase_progress`), so a killed phase resume
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
 from typing import Any, Sequence
@@ -185,12 +186,14 @@ class SegmentPhase:
         changed = aligned = 0
         parts = [f"{x.demo_id}\t{chr(31).join(self.segs[x.demo_id].labels or ())}\t{b}"
                  for x, b in zip(mine, predicted)]
-        with self.progress(phase, "boundary_model", parts if dp else []) as prog:
+        # without the DP the phase is one fast pass of the model: nothing to record
+        record = self.progress(phase, "boundary_model", parts) if dp else contextlib.nullcontext(None)
+        with record as prog:
             for demo, bounds in tqdm(list(zip(mine, predicted)), desc=f"{phase} boundary model", file=sys.stderr,
                                      disable=not self.world.is_main, unit="demo"):
                 old = self.segs[demo.demo_id]
                 labels = tuple(old.labels or ())
-                if dp and len(bounds) + 1 == len(labels):
+                if prog is not None and len(bounds) + 1 == len(labels):
                     rec = self.reuse(prog, demo.demo_id)
                     if rec is None:
                         _, dp_bounds = self.align(demo, labels)
