@@ -11,7 +11,7 @@ import numpy as np
 from sl3.alfred.records import LowAction
 from sl3.sim import observation as ob
 from sl3.sim.actions import Act
-from sl3.sim.relocate import _fork, interaction_runs, relocate_trajectory
+from sl3.sim.relocate import fork_world, interaction_runs, relocate_trajectory
 from sl3.sim.replay import replay_trajectory
 from tests.sim.test_sim_support import train_head, world
 
@@ -33,7 +33,7 @@ def test_runs_are_navigation_then_interactions_by_action_type() -> None:
 def test_a_fork_is_independent_of_its_world() -> None:
     t = train_head()[0]
     w = world(t)
-    f = _fork(w)
+    f = fork_world(w)
     assert f.scene is w.scene
     first = next(a for a in t.low_actions if a.action == "MoveAhead")
     before = w.pose

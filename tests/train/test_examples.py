@@ -1,5 +1,6 @@
 """pi_E's extra examples from replayed runs: a segment gets one exactly when it starts where a run starts and
-ends inside it, with the run's observations from row 0; the union of observation sources finds each key."""
+ends inside it, with the run's observations from row 0; from recoveries, every recovery of a segment that is
+exactly the recovered run, with the recovery's own actions; the union of observation sources finds each key."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import torch
 
 from sl3.domain import ActionSpec, Demonstration, Observations, UnionSource
 from sl3.segment.io import Segmentation
-from sl3.train.examples import replayed_examples
+from sl3.train.examples import recovery_examples, replayed_examples
 
 
 def _demo(n: int) -> Demonstration:
@@ -27,6 +28,19 @@ def test_a_segment_gets_a_replayed_example_only_when_it_starts_a_run_and_ends_in
     assert got[1].actions == d.actions[6:9]
     with pytest.raises(ValueError, match="no labels"):
         replayed_examples(d, Segmentation("d", 9, (3,), None, "hmm"), spans)
+
+
+def test_a_segment_gets_every_recovery_of_exactly_its_span_with_the_recoverys_actions() -> None:
+    s = Segmentation("d", 9, (3, 4, 6), ("s0", "s1", "s2", "s3"), "dp")  # [0,3) [3,4) [4,6) [6,9)
+    back = (ActionSpec("RotateLeft"), ActionSpec("MoveAhead"))
+    runs = {(0, 3): [("e@0-3#0", back), ("e@0-3#1", back[:1])], (4, 5): [("e@4-5#0", back)],
+            (6, 9): [("e@6-9#0", back[1:])]}
+    got = recovery_examples(s, runs)
+    assert [(x.description, x.episode_id, x.start, x.actions) for x in got] == [
+        ("s0", "e@0-3#0", 0, back), ("s0", "e@0-3#1", 0, back[:1]), ("s3", "e@6-9#0", 0, back[1:])]
+    # (4, 5) is not a segment: [4,6) only begins there
+    with pytest.raises(ValueError, match="no labels"):
+        recovery_examples(Segmentation("d", 9, (3,), None, "hmm"), runs)
 
 
 class _Source:

@@ -180,6 +180,7 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"algorithm.segment_count": "model_dp"},
     {"algorithm.replayed_runs": True},
     {"algorithm.segment_count": "model"},
+    {"algorithm.nav_recovery": 1},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
@@ -197,6 +198,11 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
         assert [r["phase"] for r in recs] == ["it1.update", "it2.update"]
         assert all(r["examples"] > 0 and r["runs"] > 0 for r in recs), recs
         assert (run / "replayed_runs.npz").exists()
+    if flags.get("algorithm.nav_recovery"):
+        recs = [r for r in read_metrics(run) if r.get("event") == "nav_recoveries"]
+        assert [r["phase"] for r in recs] == ["it1.update", "it2.update"]
+        assert all(r["examples"] > 0 and r["recoveries"] > 0 for r in recs), recs
+        assert (run / "nav_recoveries.npz").exists()
     if "algorithm.segment_count" in flags:
         recs = read_metrics(run)
         fit = [r for r in recs if r.get("event") == "boundary_model"]

@@ -68,12 +68,15 @@ def test_toy_domain_segments_held_out_demos(toy_run: Path) -> None:
     assert acc >= 0.95, acc
 
 
-def test_replayed_runs_on_a_domain_without_them_is_a_usage_error_before_training(tmp_path: Path) -> None:
+@pytest.mark.parametrize("field,value,method", [("replayed_runs", True, "replayed_runs"),
+                                                 ("nav_recovery", 2, "navigation_recoveries")])
+def test_extra_examples_a_domain_cannot_make_are_a_usage_error_before_training(
+        tmp_path: Path, field: str, value: object, method: str) -> None:
     from sl3.errors import UsageError
 
     cfg = toy_config()
-    cfg.algorithm.replayed_runs = True
-    with pytest.raises(UsageError, match="replays no runs"):
+    setattr(cfg.algorithm, field, value)
+    with pytest.raises(UsageError, match=f"--algorithm.{field}: .* has no {method} method"):
         train(cfg, tmp_path / "run", domain=CorridorDomain())
     assert not (tmp_path / "run" / "metrics.jsonl").exists() or "it1.segment" not in (
         tmp_path / "run" / "metrics.jsonl").read_text()

@@ -3,7 +3,8 @@
 from sl3.domain.actions import ActionLanguage, ActionSpec
 from sl3.domain.demonstration import Demonstration
 from sl3.domain.interface import Domain, OnlineDomain
-from sl3.domain.observations import Observations, ObservationSource, ObservationSpec, ReplayedRuns, UnionSource
+from sl3.domain.observations import (Observations, ObservationSource, ObservationSpec, Recoveries, ReplayedRuns,
+                                     UnionSource)
 
 __all__ = ["ActionLanguage", "ActionSpec", "Demonstration", "Domain", "ObservationSource", "OnlineDomain", "ObservationSpec",
-           "Observations", "ReplayedRuns", "UnionSource"]
+           "Observations", "Recoveries", "ReplayedRuns", "UnionSource"]

@@ -14,6 +14,8 @@ from typing import Any, Protocol, runtime_checkable
 import torch
 from torch import Tensor
 
+from sl3.domain.actions import ActionSpec
+
 
 @dataclass(frozen=True)
 class ObservationSpec:
@@ -123,6 +125,21 @@ class ReplayedRuns:
     @property
     def count(self) -> int:
         return sum(len(v) for v in self.spans.values())
+
+
+@dataclass(frozen=True)
+class Recoveries:
+    """Examples for pi_E from states off the demonstrator's path, labelled by the domain's planner (ALFRED:
+    `sl3.sim.recover`). ``runs[episode_id][(start, end)]`` lists ``(key, actions)``: from a state near the
+    demonstrator's within its actions start .. end - 1, ``actions`` reach the demonstrator's state after
+    action end - 1; ``store`` holds their len(actions) + 1 observation rows under ``key``."""
+
+    store: ObservationSource
+    runs: dict[str, dict[tuple[int, int], list[tuple[str, tuple[ActionSpec, ...]]]]]
+
+    @property
+    def count(self) -> int:
+        return sum(len(v) for r in self.runs.values() for v in r.values())
 
 
 class UnionSource:

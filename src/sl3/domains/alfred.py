@@ -21,7 +21,7 @@ from sl3.alfred.data import load_split
 from sl3.alfred.demos import Demonstration, build_demonstrations
 from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.records import Trajectory
-from sl3.domain import ObservationSpec, Observations, ReplayedRuns
+from sl3.domain import ObservationSpec, Observations, Recoveries, ReplayedRuns
 from sl3.domains.cache_check import open_valid_cache
 from sl3.domains.alfred_language import AlfredLanguage
 from sl3.sim import observation as ob
@@ -156,6 +156,42 @@ class AlfredDomain:
             task, start = key.rsplit("@", 1)
             spans.setdefault(task, {})[int(start)] = (key, opened.num_steps(key) - 1)
         return ReplayedRuns(ObservationStore(opened), spans)
+
+    def navigation_recoveries(self, demos: Sequence[Demonstration], cache: Path, per_run: int) -> Recoveries:
+        """pi_E's "Go to" examples from states off the expert's path (`sl3.sim.recover`): `per_run` seeded
+        draws per navigation run of the demos' trajectories, cached in `cache` (built where it is missing,
+        damaged, lacks one of the trajectories or was drawn with another `per_run`)."""
+        from sl3.domain import ActionSpec
+        from sl3.sim.recover import recover_all
+        from sl3.sim.replay import ObservationCache, write_observation_cache
+        from sl3.sim.scene import SceneLibrary
+
+        trajs = {d.trajectory.task_id: d.trajectory for d in demos}
+        cache = Path(cache)
+        opened = None
+        if cache.exists():
+            opened, problem = open_valid_cache(cache)
+            if opened is None:
+                log.warning("navigation-recoveries cache %s is damaged (%s); it is built again", cache, problem)
+            elif (opened.meta.get("per_run") != per_run
+                  or not set(trajs) <= set(opened.meta.get("trajectories", ()))):
+                opened = None
+        if opened is None:
+            log.info("planning back to the expert's poses from %d draws per navigation run of %d trajectories "
+                     "(cached in %s) ...", per_run, len(trajs), cache)
+            recs, outcomes = recover_all(list(trajs.values()), SceneLibrary(self.data_dir), per_run)
+            log.info("navigation recoveries: %s", dict(sorted(outcomes.items())))
+            runs_meta = {r.task_id: [r.trajectory, r.start, r.end, " ".join(r.actions)] for r in recs}
+            write_observation_cache(cache, "train-nav-recoveries", recs,
+                                    {"trajectories": sorted(trajs), "per_run": per_run, "outcomes": dict(outcomes),
+                                     "recoveries": runs_meta})
+            opened = ObservationCache(cache)
+        runs: dict[str, dict[tuple[int, int], list[tuple[str, tuple[ActionSpec, ...]]]]] = {}
+        for key, (task, start, end, acts) in opened.meta["recoveries"].items():
+            if key in opened:
+                runs.setdefault(task, {}).setdefault((int(start), int(end)), []).append(
+                    (key, tuple(ActionSpec(a) for a in acts.split())))
+        return Recoveries(ObservationStore(opened), runs)
 
     # ------------------------------------------------------------------ online evaluation (OnlineDomain)
 

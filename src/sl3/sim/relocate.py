@@ -78,7 +78,7 @@ def interaction_runs(actions: Sequence[LowAction]) -> list[tuple[int, int, int]]
     return out
 
 
-def _fork(world: World) -> World:
+def fork_world(world: World) -> World:
     """A copy of the episode's state that shares the static scene (deep-copying it would cost more than the
     replay itself)."""
     shared = {id(world.scene): world.scene, id(world.traj): world.traj, id(world.kinds): world.kinds,
@@ -98,7 +98,7 @@ def _target_of(world: World, a: LowAction):  # noqa: ANN202 - a NavTarget
     return make_target(a.action, cls, place)
 
 
-def _step_all(world: World, acts: Sequence[Act], keep: list | None) -> bool:
+def step_all(world: World, acts: Sequence[Act], keep: list | None) -> bool:
     for act in acts:
         if keep is not None:
             keep.append(ob.observe_compact(world))
@@ -108,7 +108,7 @@ def _step_all(world: World, acts: Sequence[Act], keep: list | None) -> bool:
     return True
 
 
-def _compact(steps: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, ...]:
+def compact_steps(steps: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, ...]:
     clss, rows, states = zip(*steps)
     return (np.stack(states).astype(np.float32), np.asarray([len(c) for c in clss], dtype=np.int64),
             np.concatenate(clss).astype(np.int16), np.concatenate(rows).astype(np.float32))
@@ -127,22 +127,22 @@ def relocate_trajectory(make_world: Callable[[Trajectory], World], traj: Traject
     done = 0  # actions of the expert replayed in `world`
     runs = interaction_runs(traj.low_actions)
     for k, (nav, start, end) in enumerate(runs):
-        if not _step_all(world, acts[done:nav], None):
+        if not step_all(world, acts[done:nav], None):
             outcomes["prefix refused"] += len(runs) - k
             break
         done = nav
-        fork = _fork(world)
+        fork = fork_world(world)
         path = plan_to_target(fork, _target_of(fork, traj.low_actions[start]))
         if path is None:
             outcomes["no pose"] += 1
             continue
         steps: list = []
-        if not _step_all(fork, [Act(p) for p in path], None) or not _step_all(fork, acts[start:end], steps):
+        if not step_all(fork, [Act(p) for p in path], None) or not step_all(fork, acts[start:end], steps):
             outcomes["refused"] += 1
             continue
         steps.append(ob.observe_compact(fork))
         out.append(Relocation(relocation_id(traj.task_id, start), traj.task_id, start, end - start,
-                              _compact(steps)))
+                              compact_steps(steps)))
         outcomes["kept"] += 1
     return out
 
@@ -165,4 +165,5 @@ def relocate_all(trajectories: Sequence[Trajectory], lib: SceneLibrary, workers:
     return out, total
 
 
-__all__ = ["Relocation", "interaction_runs", "relocate_all", "relocate_trajectory", "relocation_id"]
+__all__ = ["Relocation", "compact_steps", "fork_world", "interaction_runs", "relocate_all", "relocate_trajectory",
+           "relocation_id", "step_all"]

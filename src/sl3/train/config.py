@@ -101,6 +101,11 @@ class AlgorithmConfig:
     # demonstrator's (ALFRED: every interaction run from the navigation planner's pose, sl3.sim.relocate;
     # issue 12 part 3), each where a segment of the current segmentation starts at such a run and ends in it
     replayed_runs: bool = False
+    # pi_E also learns "Go to" segments from states off the demonstrator's path, labelled by the domain's planner
+    # (ALFRED: sl3.sim.recover, the shortest way back to the expert's pose at the end of the navigation run;
+    # issue 12 part 3): this many seeded draws per navigation run, each where a labelled segment is exactly
+    # that run. 0: off (the paper)
+    nav_recovery: int = 0
 
 
 @dataclass

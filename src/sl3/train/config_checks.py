@@ -58,6 +58,7 @@ RULES: tuple[Rule, ...] = (
     Rule("model.dropout", "float", 0.0, 1.0, high_open=True),
     Rule("model.max_segment_len", "int", 1),
     Rule("algorithm.label_beam", "int", 1, 16),
+    Rule("algorithm.nav_recovery", "int", 0, 16),
     Rule("model.max_description_len", "int", 1, optional=True),
     Rule("model.executor_max_steps", "int", 1, optional=True),
     Rule("optim.lr", "float", 0.0, optional=True, low_open=True),
@@ -77,7 +78,7 @@ RULES: tuple[Rule, ...] = (
     Rule("data.max_demos", "int", 10, optional=True),
 )
 BOOLS = ("model.pretrained", "algorithm.no_latent", "algorithm.gold_alignments", "algorithm.relabel_with_plans",
-         "algorithm.dp_dev", "algorithm.final_q_update")  # fmt: skip
+         "algorithm.dp_dev", "algorithm.final_q_update", "algorithm.replayed_runs")  # fmt: skip
 STRINGS = ("preset", "device", "model.backbone", "algorithm.policy", "algorithm.hmm", "algorithm.segment_count",
            "data.domain")
 

@@ -97,3 +97,15 @@ def replayed_examples(d: Demonstration, s: Segmentation, spans: Mapping[int, tup
         if run is not None and b - a <= run[1]:
             out.append(SegmentExample(lab, d.actions[a:b], run[0], 0))
     return out
+
+
+def recovery_examples(s: Segmentation,
+                      runs: Mapping[tuple[int, int], Sequence[tuple[str, tuple[ActionSpec, ...]]]]
+                      ) -> list[SegmentExample]:
+    """pi_E's examples from states off the demonstrator's path (`sl3.domain.Recoveries`): for each labelled
+    segment of `s` that is exactly one of the recovered runs, every recovery of it, with the segment's
+    label, the recovery's actions and its observations (row 0 before its first action)."""
+    if s.labels is None:
+        raise ValueError(f"{s.demo_id}: segmentation has no labels")
+    return [SegmentExample(lab, acts, key, 0) for span, lab in zip(s.segments(), s.labels)
+            for key, acts in runs.get(span, ())]

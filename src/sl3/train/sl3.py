@@ -24,8 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from sl3.domain import Demonstration, ReplayedRuns, UnionSource
-from sl3.errors import UsageError
+from sl3.domain import Demonstration, Recoveries, ReplayedRuns
 from sl3.policies import Policy
 from sl3.segment.io import Segmentation, read_segmentations, write_segmentations
 from sl3.segment.metrics import segmentation_metrics
@@ -37,7 +36,6 @@ from sl3.train.examples import (
     plan_example,
     proposal_examples,
     relabel,
-    replayed_examples,
     segment_examples,
 )
 from sl3.train.fit import FitSettings, fit
@@ -45,6 +43,7 @@ from sl3.train.label_quality import label_quality
 from sl3.train.labelling import item_key, label_segments, per_demo, segment_items
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
 from sl3.train.precision import autocast
+from sl3.train.extra_examples import ExtraExamples
 from sl3.train.segment_phase import SegmentPhase
 from sl3.train.seeding import phase_seed, seed_everything
 from sl3.train.setup import RunData
@@ -64,7 +63,7 @@ def sl3_phases(iterations: int) -> list[str]:
 
 
 @dataclass
-class SL3Trainer(SegmentPhase):
+class SL3Trainer(SegmentPhase, ExtraExamples):
     data: RunData
     policy: Policy
     run_dir: Path
@@ -72,6 +71,7 @@ class SL3Trainer(SegmentPhase):
     log: MetricsLog
     segs: dict[str, Segmentation] = field(default_factory=dict)
     replayed_runs: ReplayedRuns | None = None  # built at the first update that needs them
+    recoveries: Recoveries | None = None  # likewise
 
     @staticmethod
     def phases(cfg: Any) -> list[str]:
@@ -202,47 +202,12 @@ class SL3Trainer(SegmentPhase):
         fit(self.policy.proposal, proposal_ll, props, dev_props, self.fit_settings(seed, self.cfg.optim.q_init_epochs),
             "q", self.log, self.world, phase, self.epoch_checkpoints(phase))
 
-    def replayed(self) -> ReplayedRuns | None:
-        """The domain's replayed runs of the train demos (`algorithm.replayed_runs`), built once per run
-        (rank 0 writes RUN/replayed_runs.npz, the others read it)."""
-        if not self.cfg.algorithm.replayed_runs:
-            return None
-        if self.replayed_runs is None:
-            make = self.replay_maker()
-            path = self.run_dir / "replayed_runs.npz"
-            if self.world.is_main:
-                make(self.data.train_demos, path)
-            barrier(self.world)
-            self.replayed_runs = make(self.data.train_demos, path)
-        return self.replayed_runs
-
-    def replay_maker(self) -> Any:
-        make = getattr(self.data.domain, "replayed_runs", None)
-        if make is None:
-            raise UsageError(f"--algorithm.replayed_runs: the {getattr(self.data.domain, 'name', '?')} domain "
-                             "replays no runs (it has no replayed_runs method)")
-        return make
-
-    def replayed_segment_examples(self, demos: Sequence[Demonstration], phase: str) -> list[Any]:
-        """pi_E's extra examples from the replayed runs (`replayed_examples`), for the demos with labels."""
-        runs = self.replayed()
-        if runs is None:
-            return []
-        out = []
-        for x in demos:
-            s = self.segs.get(x.demo_id)
-            if s is not None and s.labels is not None and x.episode_id in runs.spans:
-                out.extend(replayed_examples(x, s, runs.spans[x.episode_id]))
-        self.log.log(phase=phase, event="replayed_runs", runs=runs.count, examples=len(out))
-        return out
-
     def update(self, phase: str, seed: int) -> None:
         d = self.data
         plans, segs, props = self.examples(self.update_demos(d.train_demos))
         dplans, dsegs, dprops = self.examples(self.update_demos(d.dev_demos))
-        extra = self.replayed_segment_examples(self.update_demos(d.train_demos), phase)
+        extra, store = self.extra_segment_examples(self.update_demos(d.train_demos), phase, d.store)
         segs = segs + extra
-        store = d.store if not extra else UnionSource(d.store, self.replayed_runs.store)
         ck = self.epoch_checkpoints(phase)
         fit(self.policy.controller, controller_ll, plans, dplans,
             self.fit_settings(seed + 1, self.cfg.optim.controller_epochs), "pi_C", self.log, self.world, phase, ck)
@@ -277,8 +242,7 @@ class SL3Trainer(SegmentPhase):
 
     def run(self, state: RunState, stop_after: str | None = None) -> None:
         phases = sl3_phases(self.cfg.algorithm.iterations)
-        if self.cfg.algorithm.replayed_runs:
-            self.replay_maker()  # a domain without them is a usage error now, not after hours of training
+        self.check_extra_examples()
         self.restore(state.done)
         for phase in phases:
             if phase in state.done:
