@@ -35,3 +35,22 @@ def test_online_hooks_follow_the_expert(data_dir: Path) -> None:
         if d.trajectory.subgoals[k].action != "GotoLocation":
             assert dom.subtask_satisfied(env, d, k), k
     assert dom.goal_satisfied(env)
+
+
+def test_navigation_recoveries_are_cached_and_rebuilt_for_other_draws(data_dir: Path, tmp_path: Path) -> None:
+    dom = AlfredDomain(data_dir)
+    demos = dom.demonstrations("valid_seen")[:4]
+    cache = tmp_path / "rec.npz"
+    one = dom.navigation_recoveries(demos, cache, 1)
+    assert one.count > 0 and set(one.runs) <= {d.episode_id for d in demos}
+    for runs in one.runs.values():
+        for (start, end), recs in runs.items():
+            assert 0 <= start < end and len(recs) == 1
+            key, acts = recs[0]
+            assert len(one.store.demo(key)) == len(acts) + 1  # before each action and after the last
+            assert all(a.object_class is None for a in acts)  # navigation only
+    stamp = cache.stat().st_mtime_ns
+    assert dom.navigation_recoveries(demos[:2], cache, 1).count <= one.count  # a subset: reused as is
+    assert cache.stat().st_mtime_ns == stamp
+    two = dom.navigation_recoveries(demos, cache, 2)  # other draws: built again
+    assert two.count > one.count and cache.stat().st_mtime_ns != stamp

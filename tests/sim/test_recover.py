@@ -9,10 +9,10 @@ from collections import Counter
 import numpy as np
 
 from sl3.alfred.constants import NAVIGATION_ACTIONS
-from sl3.sim.recover import recover_trajectory, recovery_id
+from sl3.sim.recover import recover_all, recover_trajectory, recovery_id
 from sl3.sim.relocate import interaction_runs
 from sl3.sim.replay import replay_trajectory
-from tests.sim.test_sim_support import train_head, world
+from tests.sim.test_sim_support import library, train_head, world
 
 
 def _rows(obs: tuple[np.ndarray, ...], t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -53,3 +53,11 @@ def test_the_draws_are_seeded() -> None:
     for r, s in zip(a, b):
         np.testing.assert_array_equal(r.obs[0], s.obs[0])
     assert len({r.task_id for r in a}) == len(a)
+
+
+def test_recover_all_sums_the_outcomes_of_every_trajectory() -> None:
+    trajs = list(train_head()[:3])
+    recs, outcomes = recover_all(trajs, library(), per_run=1, workers=1, progress=False)
+    runs = sum(1 for t in trajs for nav, start, _ in interaction_runs(t.low_actions) if start > nav)
+    assert sum(outcomes.values()) == runs and outcomes["kept"] == len(recs)
+    assert [r.task_id for r in recs] == [r.task_id for t in trajs for r in recover_trajectory(world, t, per_run=1)]

@@ -84,6 +84,20 @@ def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: 
     return ObservationStore(ObservationCache(cache_path))
 
 
+def reusable_cache(cache: Path, what: str, trajectories: Iterable[str], **meta: Any) -> Any:
+    """The observation cache at `cache` if it is sound, holds every one of `trajectories` (its meta
+    "trajectories") and was made with `meta`; else None, to be built again (a damaged one is logged)."""
+    if not cache.exists():
+        return None
+    opened, problem = open_valid_cache(cache)
+    if opened is None:
+        log.warning("%s cache %s is damaged (%s); it is built again", what, cache, problem)
+        return None
+    if any(opened.meta.get(k) != v for k, v in meta.items()):
+        return None
+    return opened if set(trajectories) <= set(opened.meta.get("trajectories", ())) else None
+
+
 def _width(x: Any) -> int:
     return int(x) if isinstance(x, int) else len(x)
 
@@ -136,13 +150,7 @@ class AlfredDomain:
 
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         cache = Path(cache)
-        opened = None
-        if cache.exists():
-            opened, problem = open_valid_cache(cache)
-            if opened is None:
-                log.warning("replayed-runs cache %s is damaged (%s); it is built again", cache, problem)
-            elif not set(trajs) <= set(opened.meta.get("trajectories", ())):
-                opened = None
+        opened = reusable_cache(cache, "replayed-runs", trajs)
         if opened is None:
             log.info("replaying the interactions of %d trajectories from the planner's poses (cached in %s) ...",
                      len(trajs), cache)
@@ -168,14 +176,7 @@ class AlfredDomain:
 
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         cache = Path(cache)
-        opened = None
-        if cache.exists():
-            opened, problem = open_valid_cache(cache)
-            if opened is None:
-                log.warning("navigation-recoveries cache %s is damaged (%s); it is built again", cache, problem)
-            elif (opened.meta.get("per_run") != per_run
-                  or not set(trajs) <= set(opened.meta.get("trajectories", ()))):
-                opened = None
+        opened = reusable_cache(cache, "navigation-recoveries", trajs, per_run=per_run)
         if opened is None:
             log.info("planning back to the expert's poses from %d draws per navigation run of %d trajectories "
                      "(cached in %s) ...", per_run, len(trajs), cache)

@@ -40,8 +40,7 @@ from sl3.alfred.records import Trajectory
 from sl3.sim import observation as ob
 from sl3.sim.actions import Act, to_act
 from sl3.sim.planner import bfs, successors
-from sl3.sim.relocate import compact_steps, fork_world, interaction_runs, step_all
-from sl3.sim.replay import map_trajectories
+from sl3.sim.relocate import compact_steps, fork_world, interaction_runs, over_trajectories, step_all
 from sl3.sim.scene import SceneLibrary
 from sl3.sim.world import World
 
@@ -125,17 +124,13 @@ def recover_trajectory(make_world: Callable[[Trajectory], World], traj: Trajecto
 def recover_all(trajectories: Sequence[Trajectory], lib: SceneLibrary, per_run: int = 2, workers: int = 2,
                 progress: bool = True) -> tuple[list[Recovery], Counter[str]]:
     """`recover_trajectory` for every trajectory (over `workers` processes), and the outcomes summed."""
+    return over_trajectories(trajectories, lib, partial(_recover, per_run=per_run), workers, progress,
+                             "navigation recoveries")
 
-    def one(make: Callable[[Trajectory], World], t: Trajectory) -> list[tuple[list[Recovery], Counter[str]]]:
-        c: Counter[str] = Counter()
-        return [(recover_trajectory(make, t, per_run, outcomes=c), c)]
 
-    total: Counter[str] = Counter()
-    out: list[Recovery] = []
-    for recs, c in map_trajectories(trajectories, lib, one, workers, progress, desc="navigation recoveries"):
-        out.extend(recs)
-        total.update(c)
-    return out, total
+def _recover(make: Callable[[Trajectory], World], t: Trajectory, outcomes: Counter[str], per_run: int
+             ) -> list[Recovery]:
+    return recover_trajectory(make, t, per_run, outcomes=outcomes)
 
 
 __all__ = ["Recovery", "recover_all", "recover_trajectory", "recovery_id"]

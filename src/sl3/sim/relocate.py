@@ -27,6 +27,7 @@ import copy
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -149,21 +150,29 @@ def relocate_trajectory(make_world: Callable[[Trajectory], World], traj: Traject
 
 
 
-def relocate_all(trajectories: Sequence[Trajectory], lib: SceneLibrary, workers: int = 2,
-                 progress: bool = True) -> tuple[list[Relocation], Counter[str]]:
-    """`relocate_trajectory` for every trajectory (over `workers` processes), and the outcomes summed."""
+def over_trajectories(trajectories: Sequence[Trajectory], lib: SceneLibrary,
+                      per_trajectory: Callable[[Callable[[Trajectory], World], Trajectory, Counter[str]], list[Any]],
+                      workers: int, progress: bool, desc: str) -> tuple[list[Any], Counter[str]]:
+    """per_trajectory(make_world, trajectory, outcomes) for every trajectory (over `workers` forked
+    processes, `sl3.sim.replay.map_trajectories`): the results concatenated, the outcomes summed."""
 
-    def one(make: Callable[[Trajectory], World], t: Trajectory) -> list[tuple[list[Relocation], Counter[str]]]:
+    def one(make: Callable[[Trajectory], World], t: Trajectory) -> list[tuple[list[Any], Counter[str]]]:
         c: Counter[str] = Counter()
-        return [(relocate_trajectory(make, t, c), c)]
+        return [(per_trajectory(make, t, c), c)]
 
     total: Counter[str] = Counter()
-    out: list[Relocation] = []
-    for relocs, c in map_trajectories(trajectories, lib, one, workers, progress, desc="planner poses"):
-        out.extend(relocs)
+    out: list[Any] = []
+    for items, c in map_trajectories(trajectories, lib, one, workers, progress, desc=desc):
+        out.extend(items)
         total.update(c)
     return out, total
 
 
-__all__ = ["Relocation", "compact_steps", "fork_world", "interaction_runs", "relocate_all", "relocate_trajectory",
+def relocate_all(trajectories: Sequence[Trajectory], lib: SceneLibrary, workers: int = 2,
+                 progress: bool = True) -> tuple[list[Relocation], Counter[str]]:
+    """`relocate_trajectory` for every trajectory (over `workers` processes), and the outcomes summed."""
+    return over_trajectories(trajectories, lib, relocate_trajectory, workers, progress, "planner poses")
+
+
+__all__ = ["Relocation", "compact_steps", "fork_world", "interaction_runs", "over_trajectories", "relocate_all", "relocate_trajectory",
            "relocation_id", "step_all"]
