@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from sl3.domain import Domain, OnlineDomain
-from sl3.domains.alfred import AlfredDomain
+from sl3.errors import UsageError
+from sl3.sim import observation as ob
+from sl3.domains.alfred import AlfredDomain, alfred_observation_spec
 
 
 def test_alfred_domain_implements_the_interface(data_dir: Path, tmp_path: Path) -> None:
@@ -54,3 +58,18 @@ def test_navigation_recoveries_are_cached_and_rebuilt_for_other_draws(data_dir: 
     assert cache.stat().st_mtime_ns == stamp
     two = dom.navigation_recoveries(demos, cache, 2)  # other draws: built again
     assert two.count > one.count and cache.stat().st_mtime_ns != stamp
+
+
+def test_the_feature_groups_name_the_columns_the_observation_puts_them_in() -> None:
+
+    spec = alfred_observation_spec()
+    assert len(spec.object_feature_names) == spec.obs_dim and len(spec.state_feature_names) == spec.state_dim
+    groups = dict(spec.ablations)
+    s = ob.STATE_FEATURES
+    assert groups["free_space"].state_columns == tuple(range(s - 4, s))  # the last four: free space
+    assert groups["far_objects"].drop_rows_where == ob._FAR
+    assert groups["horizon"].state_columns == tuple(range(ob.NUM_CLASSES + 5, ob.NUM_CLASSES + 5 + 8))
+    both = spec.ablation(["free_space", "far_objects"])
+    assert both.state_columns == groups["free_space"].state_columns and both.drop_rows_where == ob._FAR
+    with pytest.raises(UsageError, match="unknown feature group.*'colour'.*free_space"):
+        spec.ablation(["colour"])

@@ -35,3 +35,29 @@ def test_packed_matches_dense_values_and_gradients():
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
     # a padded slot's features never matter
     torch.testing.assert_close(g_got[-1][~mask], torch.zeros_like(g_got[-1][~mask]))
+
+
+def test_an_ablation_is_the_plain_encoder_on_inputs_with_the_group_removed():
+    torch.manual_seed(1)
+    plain = ObservationEncoder(obs_dim=9, state_dim=5, hidden=16, d_model=8)
+    ablated = ObservationEncoder(obs_dim=9, state_dim=5, hidden=16, d_model=8, zero_object_columns=(2, 3),
+                                 zero_state_columns=(4,), drop_rows_where=8)
+    ablated.load_state_dict(plain.state_dict())  # the masks are not parameters: the same weights load
+    nn.init.normal_(plain.out.weight)
+    ablated.out.weight.data.copy_(plain.out.weight)
+    feats = torch.randn(6, 7, 9)
+    feats[..., 8] = (torch.rand(6, 7) < 0.3).float()  # the row flag: set rows are left out
+    mask = torch.rand(6, 7) < 0.7
+    state = torch.randn(6, 5)
+    # the reference: the group removed by hand
+    f2, s2 = feats.clone(), state.clone()
+    f2[..., [2, 3]] = 0.0
+    s2[..., 4] = 0.0
+    m2 = mask & (feats[..., 8] <= 0.5)
+    torch.testing.assert_close(ablated(feats, mask, state), plain(f2, m2, s2))
+    # what was left out cannot matter
+    f3, s3 = feats.clone(), state.clone()
+    f3[..., [2, 3]] = torch.randn(6, 7, 2)
+    s3[..., 4] = 5.0
+    torch.testing.assert_close(ablated(f3, mask, s3), ablated(feats, mask, state))
+    assert not any("keep" in k for k in plain.state_dict())  # checkpoints carry no masks

@@ -181,6 +181,7 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"algorithm.replayed_runs": True},
     {"algorithm.segment_count": "model"},
     {"algorithm.nav_recovery": 1},
+    {"model.drop_features": "free_space,far_objects"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
@@ -198,6 +199,11 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
         assert [r["phase"] for r in recs] == ["it1.update", "it2.update"]
         assert all(r["examples"] > 0 and r["runs"] > 0 for r in recs), recs
         assert (run / "replayed_runs.npz").exists()
+    if flags.get("model.drop_features"):
+        ex = json.loads((run / "models" / "executor" / "config.json").read_text())
+        ex = ex.get("config", ex)
+        assert ex["ablated"] == ["free_space", "far_objects"] and ex["drop_rows_where"] is not None
+        assert len(ex["zero_state_columns"]) == 4
     if flags.get("algorithm.nav_recovery"):
         recs = [r for r in read_metrics(run) if r.get("event") == "nav_recoveries"]
         assert [r["phase"] for r in recs] == ["it1.update", "it2.update"]

@@ -80,3 +80,13 @@ def test_extra_examples_a_domain_cannot_make_are_a_usage_error_before_training(
         train(cfg, tmp_path / "run", domain=CorridorDomain())
     assert not (tmp_path / "run" / "metrics.jsonl").exists() or "it1.segment" not in (
         tmp_path / "run" / "metrics.jsonl").read_text()
+
+
+def test_a_feature_group_the_domain_does_not_have_is_a_usage_error_before_any_work(tmp_path: Path) -> None:
+    from sl3.errors import UsageError
+
+    cfg = toy_config()
+    cfg.model.drop_features = "free_space"
+    with pytest.raises(UsageError, match=r"unknown feature group\(s\) \['free_space'\]; this domain has none"):
+        train(cfg, tmp_path / "run", domain=CorridorDomain())
+    assert not (tmp_path / "run" / "manifest.json").exists()

@@ -3,8 +3,8 @@
 from sl3.domain.actions import ActionLanguage, ActionSpec
 from sl3.domain.demonstration import Demonstration
 from sl3.domain.interface import Domain, OnlineDomain
-from sl3.domain.observations import (Observations, ObservationSource, ObservationSpec, Recoveries, ReplayedRuns,
+from sl3.domain.observations import (FeatureAblation, Observations, ObservationSource, ObservationSpec, Recoveries, ReplayedRuns,
                                      UnionSource)
 
-__all__ = ["ActionLanguage", "ActionSpec", "Demonstration", "Domain", "ObservationSource", "OnlineDomain", "ObservationSpec",
+__all__ = ["ActionLanguage", "ActionSpec", "Demonstration", "Domain", "FeatureAblation", "ObservationSource", "OnlineDomain", "ObservationSpec",
            "Observations", "Recoveries", "ReplayedRuns", "UnionSource"]

@@ -18,14 +18,44 @@ from sl3.domain.actions import ActionSpec
 
 
 @dataclass(frozen=True)
+class FeatureAblation:
+    """What leaving a group of observation features out means (`model.drop_features`): these object-row and
+    state columns are zeroed, and with ``drop_rows_where`` = j every object row whose column j is set
+    (> 0.5) is left out of the step's set altogether."""
+
+    object_columns: tuple[int, ...] = ()
+    state_columns: tuple[int, ...] = ()
+    drop_rows_where: int | None = None
+
+
+@dataclass(frozen=True)
 class ObservationSpec:
     """Widths of a domain's observation tensors: F = ``obs_dim`` features per object row, S = ``state_dim``
-    state features per step; ``names`` optionally names the features for people (docs, plots)."""
+    state features per step; ``names`` optionally names the features for people (docs, plots);
+    ``ablations``: (name, FeatureAblation) of the feature groups a user can leave out of a run."""
 
     obs_dim: int
     state_dim: int
     object_feature_names: tuple[str, ...] = ()
     state_feature_names: tuple[str, ...] = ()
+    ablations: tuple[tuple[str, FeatureAblation], ...] = ()
+
+    def ablation(self, names: Sequence[str]) -> FeatureAblation:
+        """The union of the named groups' ablations; an unknown name is a usage error listing the groups."""
+        from sl3.errors import UsageError
+
+        known = dict(self.ablations)
+        bad = [n for n in names if n not in known]
+        if bad:
+            raise UsageError(f"--model.drop_features: unknown feature group(s) {bad}; this domain has "
+                             f"{sorted(known) or 'none'}")
+        parts = [known[n] for n in names]
+        rows = {p.drop_rows_where for p in parts if p.drop_rows_where is not None}
+        if len(rows) > 1:
+            raise UsageError(f"--model.drop_features: {list(names)} drop rows by more than one column")
+        return FeatureAblation(tuple(sorted({c for p in parts for c in p.object_columns})),
+                               tuple(sorted({c for p in parts for c in p.state_columns})),
+                               next(iter(rows), None))
 
 
 @dataclass

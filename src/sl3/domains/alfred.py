@@ -21,7 +21,7 @@ from sl3.alfred.data import load_split
 from sl3.alfred.demos import Demonstration, build_demonstrations
 from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.records import Trajectory
-from sl3.domain import ObservationSpec, Observations, Recoveries, ReplayedRuns
+from sl3.domain import FeatureAblation, ObservationSpec, Observations, Recoveries, ReplayedRuns
 from sl3.domains.cache_check import open_valid_cache
 from sl3.domains.alfred_language import AlfredLanguage
 from sl3.sim import observation as ob
@@ -103,8 +103,15 @@ def _width(x: Any) -> int:
 
 
 def alfred_observation_spec() -> ObservationSpec:
-    """F and S of the simulator's observation tensors (`sl3.sim.observation`)."""
-    return ObservationSpec(obs_dim=_width(ob.OBJECT_FEATURES), state_dim=_width(ob.STATE_FEATURES))
+    """F and S of the simulator's observation tensors, their names and the groups a run can leave out
+    (`sl3.sim.observation`)."""
+    on, sn = ob.OBJECT_FEATURE_NAMES, ob.STATE_FEATURE_NAMES
+    ablations = tuple(
+        (name, FeatureAblation(ob.columns_named(on, obj), ob.columns_named(sn, state),
+                               None if rows is None else on.index(rows)))
+        for name, (obj, state, rows) in ob.ABLATION_GROUPS.items())
+    return ObservationSpec(obs_dim=_width(ob.OBJECT_FEATURES), state_dim=_width(ob.STATE_FEATURES),
+                           object_feature_names=on, state_feature_names=sn, ablations=ablations)
 
 
 class AlfredDomain:

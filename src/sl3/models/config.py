@@ -91,9 +91,21 @@ class ExecutorConfig:
     max_action_tokens: int = 16
     max_segment_len: int = 40
     max_steps: int = 100
+    # an observation ablation (`sl3.domain.FeatureAblation`, resolved from the domain's named groups): object
+    # and state columns zeroed, object rows left out where column `drop_rows_where` is set; `ablated` names it
+    zero_object_columns: tuple[int, ...] = ()
+    zero_state_columns: tuple[int, ...] = ()
+    drop_rows_where: int | None = None
+    ablated: tuple[str, ...] = ()
 
     def validate(self) -> None:
         self.backbone.validate()
+        for name, width in (("zero_object_columns", self.obs_dim), ("zero_state_columns", self.state_dim)):
+            bad = [c for c in getattr(self, name) if not 0 <= c < width]
+            if bad:
+                raise UsageError(f"executor {name}: {bad} outside the {width} columns")
+        if self.drop_rows_where is not None and not 0 <= self.drop_rows_where < self.obs_dim:
+            raise UsageError(f"executor drop_rows_where={self.drop_rows_where} outside the {self.obs_dim} columns")
         if self.action_mode not in ACTION_MODES:
             raise UsageError(f"executor action_mode {self.action_mode!r}: expected one of {ACTION_MODES}")
         for name in ("obs_dim", "state_dim"):

@@ -52,6 +52,15 @@ class ModelConfig:
     max_segment_len: int = 40  # L of the alignment DP
     max_description_len: int | None = None  # pi_E's description tokens; None: the policy's (sl3 64, flat 128)
     executor_max_steps: int | None = None  # pi_E's decoding budget; None: the policy's (sl3 100, flat 300)
+    # feature groups of the domain's observations pi_E never sees, comma-separated (ALFRED: free_space,
+    # far_objects, horizon, rotation, bearing, elevation, distance, object_flags, held_object; sl3.sim.observation):
+    # the observation ablation (issue 12 part 2). Empty: everything
+    drop_features: str = ""
+
+    @property
+    def dropped(self) -> tuple[str, ...]:
+        """The feature groups of `drop_features`, in order."""
+        return tuple(n.strip() for n in self.drop_features.split(",") if n.strip())
 
 
 @dataclass

@@ -102,6 +102,8 @@ def check_fields(cfg: Any) -> None:
         if problem:
             raise UsageError(f"--{rule.field} {problem}")
     m = cfg.model
+    if not isinstance(m.drop_features, str):
+        raise UsageError(f"--model.drop_features must be comma-separated feature group names, got {m.drop_features!r}")
     if m.n_heads is not None and m.d_model % m.n_heads:
         raise UsageError(f"--model.n_heads={m.n_heads} must divide --model.d_model={m.d_model}")
     if cfg.data.dir is not None and (not isinstance(cfg.data.dir, str) or not cfg.data.dir.strip()):

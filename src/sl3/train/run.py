@@ -60,6 +60,7 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
     domain = domain or run_domain(cfg)
     if domain.name != cfg.data.domain:
         raise UsageError(f"the config names domain {cfg.data.domain!r} but training was given {domain.name!r}")
+    domain.observation_spec.ablation(cfg.model.dropped)  # an unknown feature group stops here, before any work
     if resume:  # a run from before the domain's observation changed cannot continue on the new one
         check_observation_widths(run_dir, domain.observation_spec)
     if world.is_main:

@@ -88,7 +88,9 @@ class ExecutorModel(Saveable):
                 self._warm_start_actions(vocab)
         else:
             self.codec = TextActionCodec(tokenizer, language)
-        self.obs_encoder = ObservationEncoder(config.obs_dim, config.state_dim, config.obs_hidden, d)
+        self.obs_encoder = ObservationEncoder(config.obs_dim, config.state_dim, config.obs_hidden, d,
+                                              tuple(config.zero_object_columns), tuple(config.zero_state_columns),
+                                              config.drop_rows_where)
 
     @torch.no_grad()
     def _warm_start_actions(self, vocab: ActionVocab) -> None:

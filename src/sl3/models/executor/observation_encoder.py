@@ -16,12 +16,21 @@ class ObservationEncoder(nn.Module):
     projection (S -> h), and a linear map of the concatenation (3h) to d_model.
 
     ``obs_dim`` = 0 or ``state_dim`` = 0 leaves that input out; with both 0 the encoder has no parameters
-    and embeds every step as an empty vector.
+    and embeds every step as an empty vector. An ablation (``zero_object_columns``, ``zero_state_columns``,
+    ``drop_rows_where``; `sl3.domain.FeatureAblation`) is applied to the inputs first, in training and acting
+    alike, so the model never sees what was left out.
     """
 
-    def __init__(self, obs_dim: int, state_dim: int, hidden: int, d_model: int):
+    def __init__(self, obs_dim: int, state_dim: int, hidden: int, d_model: int,
+                 zero_object_columns: tuple[int, ...] = (), zero_state_columns: tuple[int, ...] = (),
+                 drop_rows_where: int | None = None):
         super().__init__()
         self.obs_dim, self.state_dim = obs_dim, state_dim
+        self.drop_rows_where = drop_rows_where
+        # not persistent: the config rebuilds them, and checkpoints from before ablations load unchanged
+        self.register_buffer("obj_keep", _keep(obs_dim, zero_object_columns), persistent=False)
+        self.register_buffer("state_keep", _keep(state_dim, zero_state_columns), persistent=False)
+        self.ablates = bool(zero_object_columns or zero_state_columns or drop_rows_where is not None)
         parts = 0
         if obs_dim:
             self.obj = nn.Sequential(nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
@@ -41,6 +50,8 @@ class ObservationEncoder(nn.Module):
         n = obs_feats.shape[0]
         if self.out is None:
             return obs_feats.new_zeros((n, 0))
+        if self.ablates:
+            obs_feats, obs_mask, state_feats = self.ablate(obs_feats, obs_mask, state_feats)
         parts = []
         if self.obs_dim:
             m = obs_mask.bool()
@@ -58,3 +69,19 @@ class ObservationEncoder(nn.Module):
         if self.state_dim:
             parts.append(self.state(state_feats.float()))
         return self.out(torch.cat(parts, dim=-1))
+
+    def ablate(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """The inputs with the ablation applied: (N, K, F), (N, K), (N, S) as given."""
+        if self.drop_rows_where is not None and obs_feats.shape[-1]:
+            obs_mask = obs_mask.bool() & ~(obs_feats[..., self.drop_rows_where] > 0.5)
+        if obs_feats.shape[-1]:
+            obs_feats = obs_feats.float() * self.obj_keep
+        if state_feats.shape[-1]:
+            state_feats = state_feats.float() * self.state_keep
+        return obs_feats, obs_mask, state_feats
+
+
+def _keep(width: int, zeroed: tuple[int, ...]) -> Tensor:
+    keep = torch.ones(width)
+    keep[list(zeroed)] = 0.0
+    return keep
