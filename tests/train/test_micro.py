@@ -178,10 +178,9 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"algorithm.gold_alignments": True},
     {"model.pretrained": False},
     {"algorithm.segment_count": "model_dp"},
-    {"algorithm.replayed_runs": True},
-    {"algorithm.segment_count": "model"},
-    {"algorithm.nav_recovery": 1},
-    {"model.drop_features": "free_space,far_objects"},
+    # two flags a run: each micro run costs about a minute of the suite's 15
+    {"algorithm.replayed_runs": True, "algorithm.segment_count": "model"},
+    {"algorithm.nav_recovery": 1, "model.drop_features": "free_space,far_objects"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
