@@ -57,8 +57,9 @@ def distances_to(world: Any, goal: tuple[int, int, int, int]) -> dict[Any, int]:
     return dist
 
 
-def diagnose(run: str, data: str | None, limit: int) -> dict[str, Any]:
+def diagnose(run: str, data: str | None, limit: int, stop_gate: bool = False) -> dict[str, Any]:
     agent, cfg = load_agent(run, data=data)
+    agent.stop_gate = stop_gate
     domain = make_domain(cfg.data.domain, data_dir=data)
     dev_ids = set(Manifest.load(f"{run}/manifest.json").dev)
     demos = [d for d in domain.demonstrations("train") if d.demo_id in dev_ids]
@@ -92,7 +93,7 @@ def diagnose(run: str, data: str | None, limit: int) -> dict[str, Any]:
             desc = agent.step_description(d, k)
             state = agent.policy.start_executor(desc, None, ())
             roll, _ = run_executor(agent.executor, env, obs, desc, 100, on_step=check, max_fails=10, state=state,
-                                   grounded=agent.grounded)
+                                   grounded=agent.grounded, stop_in_view=agent.stop_classes(desc))
             end = dist.get(env.world.pose, FAR)
             ended = ("success" if track["ok"] else "STOP" if roll.stopped else
                      "refusal limit" if roll.failed >= 10 else "step limit")
@@ -122,10 +123,11 @@ def main() -> None:
     ap.add_argument("--run", required=True)
     ap.add_argument("--data", default=None)
     ap.add_argument("--limit", type=int, default=150, help="dev trajectories, evenly spaced")
+    ap.add_argument("--stop-gate", action="store_true", help="pi_E may STOP a Go-to step only with its target in view")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with torch.no_grad():
-        out = diagnose(args.run, str(resolve_data_dir(args.data)), args.limit)
+        out = diagnose(args.run, str(resolve_data_dir(args.data)), args.limit, args.stop_gate)
     if args.json:
         print(json.dumps(out, indent=1))
         return

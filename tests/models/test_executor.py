@@ -186,7 +186,7 @@ def test_allowed_filter_rules_actions_out_of_compact_decoding(t5_dir):
     as it was: the argmax among the allowed actions (or STOP)."""
     ex = _executor("compact", "tiny", t5_dir)
     obs = synthetic_obs(6, 3)
-    only_nav = lambda spec: spec.object_class is None  # noqa: E731
+    only_nav = lambda spec: spec is None or spec.object_class is None  # noqa: E731 - None asks about STOP
     for sampled in (False, True):
         g = torch.Generator().manual_seed(0)
         st = ex.start(DESCS[0])
@@ -202,6 +202,14 @@ def test_allowed_filter_rules_actions_out_of_compact_decoding(t5_dir):
     ok = [ex.codec.stop_id] + [i + ex.codec.vocab.N_SPECIAL for i, s in enumerate(ex.codec.vocab.specs) if only_nav(s)]
     best = max(ok, key=lambda i: float(free.log_probs[i]))
     assert out.tokens == (best,)
+    # STOP ruled out too: never chosen, the argmax among the allowed actions
+    never_stop = lambda spec: spec is not None  # noqa: E731
+    for t in range(6):
+        free, _ = ex.step(ex.fork(st), obs[0][t], obs[1][t], obs[2][t])
+        out, st = ex.step(st, obs[0][t], obs[1][t], obs[2][t], allowed=never_stop)
+        assert not out.stop and out.action is not None
+        assert out.tokens == (max(range(ex.codec.vocab.N_SPECIAL, ex.codec.size),
+                                  key=lambda i: float(free.log_probs[i])),)
 
 
 def _alignment_segments(n: int, m: int, max_len: int) -> set[tuple[int, int, int]]:

@@ -34,6 +34,9 @@ def register(sub: Any) -> None:
     ev.add_argument("--no-grounding", dest="grounded", action="store_false",
                     help="online, let pi_E take its raw argmax action, even on objects out of view (the ablation of "
                          "sl3.sim.grounding; default: only actions on what it can point at)")
+    ev.add_argument("--stop-gate", action="store_true",
+                    help="online, let pi_E end a 'Go to the X' step only where an X is in view (sl3.sim.grounding; "
+                         "default: STOP whenever pi_E chooses it)")
     ev.add_argument("--out", metavar="PATH", type=out_file, help="also write the JSON result here (a file)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_evaluate)
@@ -124,7 +127,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     _check_run(args.run, args.data)
     res = evaluate_run(Path(args.run), args.split, args.data, args.limit, sections, args.all_annotations,
                        max_fails=args.max_fails, goto_rule=args.goto_rule, descriptions=args.descriptions,
-                       grounded=args.grounded)
+                       grounded=args.grounded, stop_gate=args.stop_gate)
     _write(args.out, res)
     emit(res, args.json, render_evaluation)
     return 0

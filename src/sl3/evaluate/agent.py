@@ -48,21 +48,23 @@ def expert_observations(env: Any, trajectory: Any) -> list[dict[str, Any]]:
 def run_executor(executor: Any, env: Any, obs: dict[str, Any], description: str, max_steps: int,
                  on_step: Callable[[dict[str, Any]], bool] | None = None,
                  max_fails: int | None = None, state: Any = None,
-                 grounded: bool = True) -> tuple[Rollout, dict[str, Any]]:
+                 grounded: bool = True, stop_in_view: Sequence[str] = ()) -> tuple[Rollout, dict[str, Any]]:
     """Roll pi_E out for one description from the env's current state until STOP, an unparsable action,
     `max_steps`, `max_fails` actions refused by the simulator (ALFRED's evaluation ends an episode at
     its 10th failed action), or `on_step(info)` returning True (e.g. the goal holds). `state`: pi_E's
     rollout state to continue (`Policy.start_executor`, e.g. forced on the expert prefix); default
     `executor.start(description)`. `grounded`: pi_E chooses only among the actions it can point at in the
     current observation (sl3.sim.grounding: objects in view, the held object for a put), as ALFRED's
-    agents act through a mask on the frame. Returns the rollout and the last obs."""
+    agents act through a mask on the frame; `stop_in_view` (grounded only): STOP only while one of these
+    classes is in view (`Agent.stop_classes`). Returns the rollout and the last obs."""
     state = executor.start(description) if state is None else state
     acts: list[ActionSpec] = []
     failed = 0
     for _ in range(max_steps):
         if max_fails is not None and failed >= max_fails:
             break
-        out, state = executor.step(state, *obs_tensors(obs), **({"allowed": grounding(obs)} if grounded else {}))
+        out, state = executor.step(state, *obs_tensors(obs),
+                                   **({"allowed": grounding(obs, stop_in_view)} if grounded else {}))
         if out.stop or out.action is None:
             return Rollout(acts, failed, out.stop, len(acts)), obs
         obs, _, _, _, info = env.step(out.action)
@@ -87,6 +89,8 @@ class Agent:
     descriptions: str = "controller"
     # pi_E acts only on what it can point at in view (sl3.sim.grounding); False: the raw argmax (ablation)
     grounded: bool = True
+    # pi_E may end a "Go to the X" step only where it sees an X (or a class the step's words may mean)
+    stop_gate: bool = False
 
     def __post_init__(self) -> None:
         if self.descriptions not in DESCRIPTION_SOURCES:
@@ -109,6 +113,16 @@ class Agent:
         if self.descriptions == "gold":
             return self.policy.gold_description(demo, k)
         return self.first_description(demo.goal, demo.descriptions[:k])
+
+    def stop_classes(self, description: str) -> tuple[str, ...]:
+        """The classes one of which must be in view before pi_E may STOP on `description` (`stop_gate`):
+        a navigation step's target and its alternatives (sl3.alfred.skills); () for any other step."""
+        if not (self.stop_gate and self.grounded and is_navigation_description(description)):
+            return ()
+        from sl3.alfred.skills import object_alternatives, parse_skill
+
+        sk = parse_skill(description)
+        return object_alternatives(sk.object_class) if sk is not None and sk.object_class else ()
 
     def is_planner_step(self, description: str) -> bool:
         # a flat policy's one step is the whole task: there is no navigation step to hand over

@@ -80,7 +80,7 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
             prefix = (Observations.stack(seen[:cuts[k]]), d.actions[:cuts[k]]) if seen and cuts[k] else (None, ())
             state = agent.policy.start_executor(desc, *prefix)
             run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails, state=state,
-                         grounded=agent.grounded)
+                         grounded=agent.grounded, stop_in_view=agent.stop_classes(desc))
             results.append((sg.action, reached["ok"]))
     out = summarise_by_type(results)
     out["skipped_expert_prefix_failed"] = skipped

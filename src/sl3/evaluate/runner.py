@@ -72,28 +72,30 @@ def eval_demos(data_dir: Path, split: str, limit: int | None, all_annotations: b
 def evaluate_run(run_dir: Path, split: str = "valid_seen", data: str | None = None, limit: int | None = None,
                  sections: Sequence[str] = SECTIONS, all_annotations: bool = False,
                  max_subtask_steps: int = 100, max_fails: int | None = MAX_FAILS,
-                 goto_rule: str = "alfred", descriptions: str = "controller", grounded: bool = True) -> dict[str, Any]:
+                 goto_rule: str = "alfred", descriptions: str = "controller", grounded: bool = True,
+                 stop_gate: bool = False) -> dict[str, Any]:
     """Every section of `sl3 evaluate` for one run. max_fails: ALFRED's refused-action limit per episode
     (None: off); goto_rule: how online GoTo subtasks are scored; see `sl3.evaluate.online`; descriptions:
     what pi_E executes in the offline and online subtask protocols, pi_C's step ("controller") or the human
-    one ("gold"); grounded: pi_E acts only on what is in view (sl3.sim.grounding; False for the ablation)."""
+    one ("gold"); grounded: pi_E acts only on what is in view (sl3.sim.grounding; False for the ablation);
+    stop_gate: pi_E ends a navigation step only where its target is in view (`Agent.stop_gate`)."""
     with torch.no_grad():
         return _evaluate(run_dir, split, data, limit, sections, all_annotations, max_subtask_steps, max_fails,
-                         goto_rule, descriptions, grounded)
+                         goto_rule, descriptions, grounded, stop_gate)
 
 
 def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, sections: Sequence[str],
               all_annotations: bool, max_subtask_steps: int, max_fails: int | None,
-              goto_rule: str, descriptions: str, grounded: bool = True) -> dict[str, Any]:
+              goto_rule: str, descriptions: str, grounded: bool = True, stop_gate: bool = False) -> dict[str, Any]:
     data_dir = resolve_data_dir(data)
     agent, cfg = load_agent(run_dir, data=data)
-    agent = Agent(agent.policy, descriptions=descriptions, grounded=grounded)
+    agent = Agent(agent.policy, descriptions=descriptions, grounded=grounded, stop_gate=stop_gate)
     domain = make_domain(cfg.data.domain, data_dir=data)
     demos = eval_demos(data_dir, split, limit, all_annotations)
     store = domain.observations(demos, observation_cache_path(split, demos))
     policy = agent.policy
     out: dict[str, Any] = {"run": str(run_dir), "variant": cfg.algorithm.policy, "split": split,
-                           "descriptions": descriptions, "grounded": grounded,
+                           "descriptions": descriptions, "grounded": grounded, "stop_gate": stop_gate,
                            "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
     timing: dict[str, float] = {}
     from sl3.evaluate import offline, online
@@ -124,7 +126,7 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
         timed("end_to_end", lambda: online.end_to_end(agent, env, trajs, goals, 1000, max_subtask_steps, max_fails))
     if "end_to_end_planner" in sections:
         if not policy.flat:
-            planner_agent = Agent(policy, use_planner=True, grounded=grounded)
+            planner_agent = Agent(policy, use_planner=True, grounded=grounded, stop_gate=stop_gate)
             timed("end_to_end_planner",
                   lambda: online.end_to_end(planner_agent, env, trajs, goals, 1000, max_subtask_steps, max_fails))
         else:

@@ -145,14 +145,15 @@ class Decoding(ExecutorModel):
         state_feats: Tensor,
         greedy: bool = True,
         generator: torch.Generator | None = None,
-        allowed: Callable[[ActionSpec], bool] | None = None,
+        allowed: Callable[[ActionSpec | None], bool] | None = None,
     ) -> tuple[StepOutput, ExecutorState]:
         """Decode the next action step given the current observation (K, F), (K,), (S,).
 
         Costs one decoder position per token of the step (compact mode: one) thanks to the cache.
         ``greedy=False`` samples each token instead. ``allowed``: the actions the agent can take from here
         (e.g. only objects in view, as ALFRED's pointing interface; the domain's filter): in compact mode
-        the others are never chosen (STOP always can be); text mode decodes without it. The returned state
+        the others are never chosen, STOP included when ``allowed(None)`` is False; text mode decodes
+        without it. The returned state
         replaces ``state``.
         """
         prev = torch.tensor([state.next_input], dtype=torch.long, device=self.device)
@@ -161,7 +162,7 @@ class Decoding(ExecutorModel):
                                           self._banned(allowed))
         return out, ExecutorState(state.memory, cache, out.tokens[-1], state.steps + 1)
 
-    def _banned(self, allowed: Callable[[ActionSpec], bool] | None) -> Tensor | None:
+    def _banned(self, allowed: Callable[[ActionSpec | None], bool] | None) -> Tensor | None:
         """(V,) bool: the compact action ids ``allowed`` rules out; None without a filter or in text mode
         (there an action is several tokens, and a mask per token cannot say which actions it completes)."""
         vocab = getattr(self.codec, "vocab", None)
@@ -170,6 +171,7 @@ class Decoding(ExecutorModel):
         banned = torch.zeros(self.codec.size, dtype=torch.bool)
         for i, spec in enumerate(vocab.specs):
             banned[i + vocab.N_SPECIAL] = not allowed(spec)
+        banned[vocab.STOP] = not allowed(None)  # asked about STOP as None
         return banned
 
     def fork(self, state: ExecutorState) -> ExecutorState:
