@@ -61,3 +61,29 @@ def test_recover_all_sums_the_outcomes_of_every_trajectory() -> None:
     runs = sum(1 for t in trajs for nav, start, _ in interaction_runs(t.low_actions) if start > nav)
     assert sum(outcomes.values()) == runs and outcomes["kept"] == len(recs)
     assert [r.task_id for r in recs] == [r.task_id for t in trajs for r in recover_trajectory(world, t, per_run=1)]
+
+
+def test_the_expert_style_planner_walks_as_the_experts_do() -> None:
+    from sl3.sim.actions import to_act
+    from sl3.sim.recover import expert_style_path
+    from sl3.sim.relocate import fork_world, step_all
+
+    same = first = runs = 0
+    for t in train_head()[:20]:
+        w = world(t)
+        acts = [to_act(a) for a in t.low_actions]
+        done = 0
+        for nav, start, _ in interaction_runs(t.low_actions):
+            if start <= nav:
+                continue
+            assert step_all(w, acts[done:nav], None)
+            done = nav
+            g = fork_world(w)
+            assert step_all(g, acts[nav:start], None)
+            path = expert_style_path(w, g.pose)
+            expert = [a.action for a in t.low_actions[nav:start]]
+            assert path is not None and len(path) <= len(expert)  # a shortest way, in the experts' manner
+            runs += 1
+            same += path == expert
+            first += path[:1] == expert[:1]
+    assert same >= 0.4 * runs and first >= 0.9 * runs, (same, first, runs)

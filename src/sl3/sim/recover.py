@@ -14,9 +14,9 @@ trajectory that leads to an interaction (`sl3.sim.relocate.interaction_runs`):
 2. for each of `per_run` seeded draws, a copy of that world follows the expert part of the way (a random
    number of the run's actions), then takes 1 to `max_noise` random navigation actions (refused ones
    are retried with another);
-3. the breadth-first planner (`sl3.sim.planner`) finds the shortest navigation from there to the expert's
-   own pose at the end of the run (position, heading and camera horizon); its actions and the
-   observations before each of them and after the last are kept.
+3. a breadth-first planner (`sl3.sim.planner`, in the experts' manner: `expert_style_path`) finds the
+   shortest navigation from there to the expert's own pose at the end of the run (position, heading and
+   camera horizon); its actions and the observations before each of them and after the last are kept.
 
 Train trajectories only: the target pose is the expert's, which is what imitation learns from and what an
 evaluated episode never gives away. The trainer adds an example wherever a labelled segment is exactly the
@@ -35,10 +35,11 @@ from functools import partial
 
 import numpy as np
 
-from sl3.alfred.constants import NAVIGATION_ACTIONS
+from sl3.alfred.constants import HORIZON_STEP, NAVIGATION_ACTIONS
 from sl3.alfred.records import Trajectory
 from sl3.sim import observation as ob
 from sl3.sim.actions import Act, to_act
+from sl3.sim.geometry import AgentPose
 from sl3.sim.planner import bfs, successors
 from sl3.sim.relocate import compact_steps, fork_world, interaction_runs, over_trajectories, step_all
 from sl3.sim.scene import SceneLibrary
@@ -74,6 +75,36 @@ def _perturb(world: World, rng: random.Random, n: int) -> int:
     return done
 
 
+NAV_HORIZON = 45  # ALFRED's experts walk with the camera at 45 degrees (see expert_style_path)
+WALK = ("MoveAhead", "RotateLeft", "RotateRight")
+
+
+def expert_style_path(world: World, goal: AgentPose) -> list[str] | None:
+    """A shortest way to `goal` in the manner of ALFRED's expert navigation: tilt the camera to NAV_HORIZON
+    first, walk and turn there (breadth-first over position and heading: MoveAhead before turns on ties),
+    tilt to the goal's horizon last. None if the goal cannot be reached.
+
+    Why not the plain BFS over all five actions: its paths interleave the tilts anywhere, while the
+    experts' runs start with a LookDown or LookUp to 45 and end with the tilt to the target horizon
+    (train's first 40 trajectories, 77 navigation runs, from the expert's own start: the plain BFS gives
+    10 of them exactly, this one 42, with the expert's first action in 74, and both are never longer than
+    the expert's). Recoveries labelled in another manner than the demonstrations teach pi_E two answers
+    for the same state (measured: trained on the plain BFS's recoveries, the quick run's dev GoTo fell)."""
+    def tilts(h0: int, h1: int) -> list[str]:
+        n = (h1 - h0) // HORIZON_STEP
+        return ["LookDown"] * n if n > 0 else ["LookUp"] * -n
+
+    nav_map = world.scene.navigable
+    here = world.pose
+    start = AgentPose(here.ix, here.iz, here.rotation, NAV_HORIZON)
+    end = AgentPose(goal.ix, goal.iz, goal.rotation, NAV_HORIZON)
+    walk = bfs(start, lambda q: ((a, r) for a, r in successors(q, nav_map) if a in WALK),  # type: ignore[arg-type]
+               partial(operator.eq, end))
+    if walk is None:
+        return None
+    return tilts(here.horizon, NAV_HORIZON) + walk + tilts(NAV_HORIZON, goal.horizon)
+
+
 def recover_trajectory(make_world: Callable[[Trajectory], World], traj: Trajectory, per_run: int = 2,
                        max_noise: int = 4, outcomes: Counter[str] | None = None) -> list[Recovery]:
     """The recoveries of every navigation run of `traj` (module docstring), seeded by the trajectory and
@@ -84,7 +115,6 @@ def recover_trajectory(make_world: Callable[[Trajectory], World], traj: Trajecto
     outcomes = outcomes if outcomes is not None else Counter()
     world = make_world(traj)
     acts = [to_act(a) for a in traj.low_actions]
-    nav_map = world.scene.navigable
     out: list[Recovery] = []
     done = 0
     runs = [(nav, start) for nav, start, _ in interaction_runs(traj.low_actions) if start > nav]
@@ -104,7 +134,7 @@ def recover_trajectory(make_world: Callable[[Trajectory], World], traj: Trajecto
             fork = fork_world(world)
             step_all(fork, acts[nav:rng.randrange(nav, start)], None)  # the expert's own: accepted
             _perturb(fork, rng, rng.randint(1, max_noise))
-            path = bfs(fork.pose, lambda p: successors(p, nav_map), partial(operator.eq, goal))  # type: ignore[arg-type]
+            path = expert_style_path(fork, goal)
             if path is None:
                 outcomes["no path"] += 1
                 continue
