@@ -98,6 +98,11 @@ class ExecutorConfig:
     drop_rows_where: int | None = None
     ablated: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        # config.json holds them as lists: a loaded config equals the saved one
+        for name in ("zero_object_columns", "zero_state_columns", "ablated"):
+            setattr(self, name, tuple(getattr(self, name)))
+
     def validate(self) -> None:
         self.backbone.validate()
         for name, width in (("zero_object_columns", self.obs_dim), ("zero_state_columns", self.state_dim)):
