@@ -113,7 +113,8 @@ class AlgorithmConfig:
     # pi_E also learns "Go to" segments from states off the demonstrator's path, labelled by the domain's planner
     # (ALFRED: sl3.sim.recover, the shortest way back to the expert's pose at the end of the navigation run;
     # issue 12 part 3): this many seeded draws per navigation run, each where a labelled segment is exactly
-    # that run. 0: off (the paper)
+    # that run. 0: off (the paper; measured on the quick preset's dev demos, recoveries lowered GoTo 6.4% -> 3.8%,
+    # docs/evaluation.md)
     nav_recovery: int = 0
 
 
