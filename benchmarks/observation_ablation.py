@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sl3.evaluate.report import Variant, evaluate_variant, train_variant
+from sl3.evaluate.report import Variant, evaluate_variant, seeded_key, train_variant
 from sl3.evaluate.tables import avg_rate
 from sl3.logs import setup_logging
 
@@ -49,7 +49,7 @@ def main() -> None:
     rows = []
     for v in runs:
         run_dir = train_variant(args.preset, v, args.out, args.data, args.seed)
-        key = v.key if args.seed == 0 else f"{v.key}-seed{args.seed}"
+        key = seeded_key(v.key, args.seed)
         rows.append(row(v.name, evaluate_variant(run_dir, args.out, key, args.split, args.data, args.limit,
                                                  SECTIONS)))
     (args.out / "observation_ablation.json").write_text(json.dumps(rows, indent=1))

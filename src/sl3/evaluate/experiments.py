@@ -89,7 +89,9 @@ def offline_avg(result: dict[str, Any]) -> float | None:
 
 def run_key(e: Experiment, seed: int) -> str:
     """The name of an (experiment, seed)'s run directory and cached evaluation."""
-    return e.key if seed == 0 else f"{e.key}-seed{seed}"
+    from sl3.evaluate.report import seeded_key
+
+    return seeded_key(e.key, seed)
 
 
 def run_one(preset: str, e: Experiment, seed: int, out: Path, data: str | None, split: str, limit: int | None,
@@ -138,7 +140,8 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
 
     Runs go seed by seed (every experiment of seed 0 first), so the table is whole for the first seeds early.
     With jobs > 1 each job is a spawned process with cores // jobs torch threads (the quick models are
-    small, so one process a core keeps the cores busier than two threads in one; measured in docs/training.md).
+    small, so one process a core is expected to keep the cores busier than two threads in one; not yet
+    measured against one job).
     """
     from sl3.train.config import preset_config
 

@@ -57,6 +57,11 @@ def _finished(run_dir: Path, cfg: TrainConfig) -> bool:
     return phases(cfg)[-1] in RunState.load(run_dir).done
 
 
+def seeded_key(key: str, seed: int) -> str:
+    """The name of a variant's run directory and cached evaluation for one seed (seed 0 keeps the bare key)."""
+    return key if seed == 0 else f"{key}-seed{seed}"
+
+
 def seed_obs_cache(out: Path, seed: int) -> Path:
     """The train observations shared by every run of one seed: a seed draws its own subset of demos
     (`data.max_demos`), so seeds sharing one file would rebuild it in turn, and parallel jobs would race."""
@@ -69,7 +74,7 @@ def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: in
     from sl3.train.run import train
 
     cfg = preset_config(preset, {"data.dir": data, "seed": seed, **(extra or {}), **v.overrides})
-    run_dir = out / "runs" / (v.key if seed == 0 else f"{v.key}-seed{seed}")
+    run_dir = out / "runs" / seeded_key(v.key, seed)
     if (run_dir / "config.json").exists() and _finished(run_dir, cfg):
         log.info("[reproduce] %s: finished run found in %s", v.name, run_dir)
         return run_dir
@@ -120,7 +125,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
         for seed in range(seeds):
             run_dir = train_variant(preset, v, out, data, seed, extra)
             run_dirs.setdefault(v.name, run_dir)
-            key = v.key if seed == 0 else f"{v.key}-seed{seed}"
+            key = seeded_key(v.key, seed)
             sections = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner", "ladder")
             results.setdefault(v.name, []).append(evaluate_variant(run_dir, out, key, split, data, limit, sections))
             if policy_class(v.overrides.get("algorithm.policy", "sl3")).segments:
