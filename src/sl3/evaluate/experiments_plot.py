@@ -36,10 +36,16 @@ def write_supervision_seeds(summary: dict[str, Any], path: Path) -> Path | None:
     ax.minorticks_off()
     ax.set_ylim(0, 100)
     ax.set(xlabel="annotated training demonstrations (%)", ylabel="offline subtask accuracy, Avg (%)",
-           title=f"Supervision curve, {summary['seeds']} seed(s) per point")
+           title=f"Supervision curve, {_seeds_per_point(summary, [n for _, n in points])} seed(s) per point")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _seeds_per_point(summary: dict[str, Any], names: list[str]) -> str:
+    """The seeds behind the points as drawn ("1-3" while a partial run has fewer for some), not the seeds asked."""
+    got = sorted({summary["rows"][n]["seeds"] for n in names})
+    return str(got[0]) if len(got) == 1 else f"{got[0]}-{got[-1]}"
