@@ -60,7 +60,7 @@ def distances_to(world: Any, goal: tuple[int, int, int, int]) -> dict[Any, int]:
 def diagnose(run: str, data: str | None, limit: int, stop_gate: bool = False) -> dict[str, Any]:
     agent, cfg = load_agent(run, data=data)
     agent.stop_gate = stop_gate
-    domain = make_domain(cfg.data.domain, data_dir=data)
+    domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(data))
     dev_ids = set(Manifest.load(f"{run}/manifest.json").dev)
     demos = [d for d in domain.demonstrations("train") if d.demo_id in dev_ids]
     seen: set[str] = set()  # one annotation per trajectory, as the evaluation does

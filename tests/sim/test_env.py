@@ -93,19 +93,22 @@ def test_raw_observations_lie_in_the_bounded_space() -> None:
     lo_s, hi_s = space["state_feats"].low, space["state_feats"].high
     rng = np.random.default_rng(0)
     n = 0
-    for index in range(0, len(env.unwrapped.episodes), 5):
-        env.reset(options={"index": index})
-        world = env.unwrapped.world
-        actions = list(env.unwrapped.trajectory.low_actions)
-        ids = [o.object_id for o in world.objects]
-        actions += [random_action(rng, ids) for _ in range(40)]
-        for a in actions:
-            env.step(a)
-            raw = ob.observe(world)
-            assert ((lo_o <= raw["obs_feats"]) & (raw["obs_feats"] <= hi_o)).all()
-            assert ((lo_s <= raw["state_feats"]) & (raw["state_feats"] <= hi_s)).all()
-            n += 1
-    assert n > 3000
+    remembering = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data_dir(), object_memory=True)
+    # with the object memory too: remembered objects lie all around the agent and beyond FAR_RANGE
+    for e, every in ((env, 5), (remembering, 15)):
+        for index in range(0, len(e.unwrapped.episodes), every):
+            e.reset(options={"index": index})
+            world = e.unwrapped.world
+            actions = list(e.unwrapped.trajectory.low_actions)
+            ids = [o.object_id for o in world.objects]
+            actions += [random_action(rng, ids) for _ in range(40)]
+            for a in actions:
+                e.step(a)
+                raw = ob.observe(world)
+                assert ((lo_o <= raw["obs_feats"]) & (raw["obs_feats"] <= hi_o)).all()
+                assert ((lo_s <= raw["state_feats"]) & (raw["state_feats"] <= hi_s)).all()
+                n += 1
+    assert n > 4000
 
 
 def _doc_examples() -> list[str]:

@@ -147,7 +147,7 @@ def _check_run(run: str, data: str | None = None) -> None:
 
     cfg, _ = check_run(Path(run), logs=False)
     # the domain as load_agent builds it: its observations must be as wide as those the run trained on
-    check_observation_widths(Path(run), make_domain(cfg.data.domain, data_dir=data).observation_spec)
+    check_observation_widths(Path(run), make_domain(cfg.data.domain, **cfg.data.domain_settings(data)).observation_spec)
 
 
 def _plan(args: argparse.Namespace) -> int:

@@ -58,8 +58,10 @@ class ObservationStore:
         return self.rows(task_id, np.arange(start, start + n_actions + 1))
 
 
-def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: Path) -> ObservationStore:
-    """Read the observation cache at `cache_path`, replaying (and adding) whatever trajectories it lacks."""
+def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: Path,
+                object_memory: bool = False) -> ObservationStore:
+    """Read the observation cache at `cache_path`, replaying (and adding) whatever trajectories it lacks;
+    a cache made with the other `object_memory` setting is replayed again."""
     from sl3.sim.replay import ObservationCache, replay_all, write_observation_cache
     from sl3.sim.scene import SceneLibrary
 
@@ -71,17 +73,22 @@ def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: 
         if cache is None:  # damaged: rebuilt below, never trusted
             log.warning("observation cache %s is damaged (%s); replaying the experts to rebuild it",
                         cache_path, problem)
-        elif all(t in cache for t in wanted):
+        elif all(t in cache for t in wanted) and bool(cache.meta.get("object_memory", False)) == object_memory:
             return ObservationStore(cache)
     log.info("replaying %d expert trajectories in the simulator for their observations (cached in %s) ...",
              len(trajs), cache_path)
-    results = replay_all(trajs, SceneLibrary(data_dir), workers=2, keep_obs=True)
+    results = replay_all(trajs, SceneLibrary(data_dir), workers=2, keep_obs=True, object_memory=object_memory)
     failed = [r for r in results if not r.success]
     if failed:
         log.warning("%d expert replays failed; their observations after the failure repeat the last one "
                     "(first: %s)", len(failed), failed[0].failure)
-    write_observation_cache(cache_path, "train", results)
+    write_observation_cache(cache_path, "train", results, memory_meta(object_memory))
     return ObservationStore(ObservationCache(cache_path))
+
+
+def memory_meta(object_memory: bool) -> dict[str, Any]:
+    """What a cache's meta says of the object memory (nothing without it, so older caches stay valid)."""
+    return {"object_memory": True} if object_memory else {}
 
 
 def reusable_cache(cache: Path, what: str, trajectories: Iterable[str], **meta: Any) -> Any:
@@ -93,7 +100,8 @@ def reusable_cache(cache: Path, what: str, trajectories: Iterable[str], **meta: 
     if opened is None:
         log.warning("%s cache %s is damaged (%s); it is built again", what, cache, problem)
         return None
-    if any(opened.meta.get(k) != v for k, v in meta.items()):
+    if any(opened.meta.get(k) != v for k, v in meta.items()) or (
+            opened.meta.get("object_memory", False) != meta.get("object_memory", False)):
         return None
     return opened if set(trajectories) <= set(opened.meta.get("trajectories", ())) else None
 
@@ -118,18 +126,21 @@ class AlfredDomain:
     """`sl3.domain.Domain` for ALFRED: demonstrations of a data directory, simulator observations.
 
     ``data_dir``: as `--data` (None: $SL3_DATA, else ../shared/data/alfred when it exists).
+    ``object_memory``: observations also list the objects seen earlier in the episode (`sl3.sim.observation`;
+    a run's `data.object_memory`).
     """
 
     name = "alfred"
 
-    def __init__(self, data_dir: str | Path | None = None) -> None:
+    def __init__(self, data_dir: str | Path | None = None, object_memory: bool = False) -> None:
         self._data_arg = None if data_dir is None else str(data_dir)
+        self.object_memory = bool(object_memory)
         self.data_dir = resolve_data_dir(self._data_arg)
         self.language = AlfredLanguage()
         self.observation_spec = alfred_observation_spec()
 
     def settings(self) -> dict[str, Any]:
-        return {"data_dir": self._data_arg}
+        return {"data_dir": self._data_arg, **({"object_memory": True} if self.object_memory else {})}
 
     def skill_of(self, text: str) -> tuple[str, str | None] | None:
         """The (subgoal type, object class) a step description asks for (`sl3.alfred.skills`), or None;
@@ -145,7 +156,7 @@ class AlfredDomain:
 
     def observations(self, demos: Sequence[Demonstration], cache: Path) -> ObservationStore:
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
-        return build_store(trajs.values(), self.data_dir, cache)
+        return build_store(trajs.values(), self.data_dir, cache, self.object_memory)
 
     def replayed_runs(self, demos: Sequence[Demonstration], cache: Path) -> ReplayedRuns:
         """pi_E's extra observations: every interaction run of the demos' trajectories replayed from the
@@ -157,14 +168,16 @@ class AlfredDomain:
 
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         cache = Path(cache)
-        opened = reusable_cache(cache, "replayed-runs", trajs)
+        opened = reusable_cache(cache, "replayed-runs", trajs, **memory_meta(self.object_memory))
         if opened is None:
             log.info("replaying the interactions of %d trajectories from the planner's poses (cached in %s) ...",
                      len(trajs), cache)
-            relocs, outcomes = relocate_all(list(trajs.values()), SceneLibrary(self.data_dir))
+            relocs, outcomes = relocate_all(list(trajs.values()), SceneLibrary(self.data_dir),
+                                            object_memory=self.object_memory)
             log.info("interaction runs from the planner's poses: %s", dict(sorted(outcomes.items())))
             write_observation_cache(cache, "train-planner-poses", relocs,
-                                    {"trajectories": sorted(trajs), "outcomes": dict(outcomes)})
+                                    {"trajectories": sorted(trajs), "outcomes": dict(outcomes),
+                                     **memory_meta(self.object_memory)})
             opened = ObservationCache(cache)
         spans: dict[str, dict[int, tuple[str, int]]] = {}
         for key in opened:
@@ -183,16 +196,18 @@ class AlfredDomain:
 
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         cache = Path(cache)
-        opened = reusable_cache(cache, "navigation-recoveries", trajs, per_run=per_run)
+        opened = reusable_cache(cache, "navigation-recoveries", trajs, per_run=per_run,
+                                **memory_meta(self.object_memory))
         if opened is None:
             log.info("planning back to the expert's poses from %d draws per navigation run of %d trajectories "
                      "(cached in %s) ...", per_run, len(trajs), cache)
-            recs, outcomes = recover_all(list(trajs.values()), SceneLibrary(self.data_dir), per_run)
+            recs, outcomes = recover_all(list(trajs.values()), SceneLibrary(self.data_dir), per_run,
+                                         object_memory=self.object_memory)
             log.info("navigation recoveries: %s", dict(sorted(outcomes.items())))
             runs_meta = {r.task_id: [r.trajectory, r.start, r.end, " ".join(r.actions)] for r in recs}
             write_observation_cache(cache, "train-nav-recoveries", recs,
                                     {"trajectories": sorted(trajs), "per_run": per_run, "outcomes": dict(outcomes),
-                                     "recoveries": runs_meta})
+                                     "recoveries": runs_meta, **memory_meta(self.object_memory)})
             opened = ObservationCache(cache)
         runs: dict[str, dict[tuple[int, int], list[tuple[str, tuple[ActionSpec, ...]]]]] = {}
         for key, (task, start, end, acts) in opened.meta["recoveries"].items():
@@ -207,7 +222,8 @@ class AlfredDomain:
         """The simulator as a gymnasium env (`sl3.sim.env.AlfredEnv`, id "sl3/ALFRED-v0")."""
         from sl3.sim.env import AlfredEnv
 
-        return AlfredEnv(self.data_dir, max_steps=max_steps, split=None)  # episodes are given at reset
+        # episodes are given at reset
+        return AlfredEnv(self.data_dir, max_steps=max_steps, split=None, object_memory=self.object_memory)
 
     def subtask_satisfied(self, env: Any, demo: Demonstration, k: int, goto_rule: str = "alfred") -> bool:
         """ALFRED's subgoal test for subgoal k; GotoLocation by ALFRED's own rule (the next subgoal's object

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import time
 from pathlib import Path
@@ -37,18 +38,21 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
     if not cpath.exists():
         raise UsageError(f"--run {run_dir}: not a run directory (no config.json)")
     cfg = TrainConfig.load(cpath)
-    domain = make_domain(cfg.data.domain, data_dir=data)
+    domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(data))
     policy = policy_class(cfg.algorithm.policy).load(run_dir, domain.language)
     policy.require_trained(run_dir)
     return Agent(policy.eval(), use_planner), cfg
 
 
-def observation_cache_path(split: str, demos: Sequence[Demonstration]) -> Path:
-    """Where the observations of these demonstrations' episodes are cached (keyed by their episode ids and
-    the simulator's world version: a changed world model, e.g. of unseen scenes, is replayed again)."""
+def observation_cache_path(split: str, demos: Sequence[Demonstration], domain: Any = None) -> Path:
+    """Where the observations of these demonstrations' episodes are cached (keyed by their episode ids, the
+    simulator's world version, so a changed world model, e.g. of unseen scenes, is replayed again, and the
+    domain's settings other than its data directory, e.g. the object memory)."""
     from sl3.sim.replay import world_version
 
-    ids = world_version() + "".join(sorted({d.episode_id for d in demos}))
+    settings = {k: v for k, v in (domain.settings() if domain is not None else {}).items() if k != "data_dir"}
+    ids = world_version() + (json.dumps(settings, sort_keys=True) if settings else "") + "".join(
+        sorted({d.episode_id for d in demos}))
     return cache_dir() / f"obs-{split}-{hashlib.sha256(ids.encode()).hexdigest()[:12]}.npz"
 
 
@@ -90,9 +94,9 @@ def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, se
     data_dir = resolve_data_dir(data)
     agent, cfg = load_agent(run_dir, data=data)
     agent = Agent(agent.policy, descriptions=descriptions, grounded=grounded, stop_gate=stop_gate)
-    domain = make_domain(cfg.data.domain, data_dir=data)
+    domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(data))
     demos = eval_demos(data_dir, split, limit, all_annotations)
-    store = domain.observations(demos, observation_cache_path(split, demos))
+    store = domain.observations(demos, observation_cache_path(split, demos, domain))
     policy = agent.policy
     out: dict[str, Any] = {"run": str(run_dir), "variant": cfg.algorithm.policy, "split": split,
                            "descriptions": descriptions, "grounded": grounded, "stop_gate": stop_gate,
@@ -160,11 +164,12 @@ def load_segmenter(run: str | Path, data: str | None = None) -> Callable[[Sequen
     from sl3.train.align import dp_align
 
     agent, cfg = load_agent(Path(run), data=data)
-    domain = make_domain(cfg.data.domain, data_dir=data if data is not None else cfg.data.dir)
+    domain = make_domain(cfg.data.domain,
+                         **cfg.data.domain_settings(data if data is not None else cfg.data.dir))
 
     def segment(demos: Sequence[Demonstration]) -> list[Segmentation]:
         split = demos[0].trajectory.split if demos else "split"
-        store = domain.observations(demos, observation_cache_path(split, demos))
+        store = domain.observations(demos, observation_cache_path(split, demos, domain))
         out = []
         with torch.no_grad():
             for d in demos:

@@ -4,9 +4,10 @@ Derived from the observation module's layout constants, column group by column g
   one-hot classes, flags, the holding flag, held flags, horizon one-hot   in [0, 1]
   distance / DIST_SCALE     in [0, visibility distance / DIST_SCALE] (visible objects only are listed)
   sin, cos of the bearing   in [-1, 1]
-  bearing, elevation / ANGLE_SCALE   in [-HALF_FOV, HALF_FOV] / ANGLE_SCALE (the field of view)
+  bearing / ANGLE_SCALE     in [-180, 180] / ANGLE_SCALE (remembered objects lie anywhere around the agent)
+  elevation / ANGLE_SCALE   in [-HALF_FOV, HALF_FOV] / ANGLE_SCALE (the field of view)
   contents / 5              in [0, MAX_CONTENTS / 5]
-  far flag, distance / FAR_RANGE (objects out of view but ahead)   in [0, 1]
+  far flag   in [0, 1]; distance / FAR_RANGE   in [0, MEMORY_RANGE / FAR_RANGE] (remembered objects)
   horizon / HORIZON_SCALE   in [HORIZON_MIN, HORIZON_MAX] / HORIZON_SCALE
   sin, cos of the rotation  in [-1, 1]
   free space ahead / left / right / behind   in [0, 1]
@@ -41,7 +42,7 @@ def object_bounds(visibility_distance: float = VISIBILITY_DISTANCE) -> tuple[np.
         "dist": (0.0, visibility_distance / ob.DIST_SCALE),
         "sin_bearing": (-1.0, 1.0),
         "cos_bearing": (-1.0, 1.0),
-        "bearing": (-angle, angle),
+        "bearing": (-180.0 / ob.ANGLE_SCALE, 180.0 / ob.ANGLE_SCALE),
         "elevation": (-angle, angle),
     }
     for j, name in enumerate(ob.GEOMETRY):
@@ -50,10 +51,10 @@ def object_bounds(visibility_distance: float = VISIBILITY_DISTANCE) -> tuple[np.
     contents = f + len(ob.FLAG_NAMES)
     if contents < n:
         low[contents], high[contents] = 0.0, MAX_CONTENTS / 5.0
-    # the far columns: a flag, and the distance over FAR_RANGE of an object listed only within that range
+    # the far columns: a flag, and the distance over FAR_RANGE (a remembered object's up to MEMORY_RANGE)
     for j, _name in enumerate(getattr(ob, "FAR_COLUMNS", ())):
         if contents + 1 + j < n:
-            low[contents + 1 + j], high[contents + 1 + j] = 0.0, 1.0
+            low[contents + 1 + j], high[contents + 1 + j] = 0.0, (1.0 if j == 0 else ob.MEMORY_RANGE / ob.FAR_RANGE)
     return _with_slack(low, high)
 
 

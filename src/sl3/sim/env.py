@@ -43,7 +43,7 @@ def _episodes(data_dir: Path, split: str) -> tuple[Trajectory, ...]:
 class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
     """ALFRED as a gymnasium Env over the symbolic world.
 
-    AlfredEnv(data_dir=None, scenes=None, max_steps=1000, render_mode=None, split="valid_seen")
+    AlfredEnv(data_dir=None, scenes=None, max_steps=1000, render_mode=None, split="valid_seen", object_memory=False)
     reset(seed=None, options=None) -> (obs, info). The episode: options["trajectory"] (a Trajectory), else
       options["index"] (into the split), else one drawn from the split with the env's seeded RNG; options
       ["expert_steps"] replays that many expert actions first. info: goal_satisfied, step, task_id, index.
@@ -67,7 +67,10 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         max_steps: int = 1000,
         render_mode: str | None = None,
         split: str | None = "valid_seen",
+        object_memory: bool = False,
     ) -> None:
+        """``object_memory``: observations also list what the agent saw earlier in the episode (the expert
+        prefix of a reset included; `sl3.sim.observation`), as a run trained with it expects."""
         # split None: an env whose episodes are always given (options={"trajectory": ...}), as the evaluation
         # of any split does, so a data directory need not hold the default split
         if split is not None and (not isinstance(split, str) or not split):
@@ -83,6 +86,7 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         self.split = split
         self.max_steps = max_steps
         self.render_mode = render_mode
+        self.object_memory = bool(object_memory)
         vis = float(self.scenes.constants.get("VISIBILITY_DISTANCE", 1.5))
         o_lo, o_hi = object_bounds(vis)
         s_lo, s_hi = state_bounds()
@@ -142,7 +146,7 @@ class AlfredEnv(gymnasium.Env):  # type: ignore[type-arg]
         options = dict(options or {})
         traj, index = self._choose(options)
         scene = self.scenes.for_trajectory(traj)
-        self.world = World(scene, traj, self.scenes.constants)
+        self.world = World(scene, traj, self.scenes.constants, object_memory=self.object_memory)
         self.steps = 0
         n = options.get("expert_steps", 0) or 0
         if not isinstance(n, (int, np.integer)) or not 0 <= n <= len(traj.low_actions):

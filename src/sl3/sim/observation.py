@@ -16,6 +16,14 @@ capped at the reach (1.0), elevation clipped to the view, and their distance / F
 what an agent needs to head for a fridge across the room, or to look down at the apple at its feet. No occlusion is modelled (the symbolic
 world has no walls between objects), so a far object may be behind a wall; only objects in view can be
 acted on (sl3.sim.grounding ignores far rows).
+Object memory (a run's `data.object_memory`, off by default): after those, up to MAX_MEMORY objects the agent
+saw earlier in the episode (listed in view or far at some step, `World.seen`) that it does not list now and
+that lie outside the far window (beyond FAR_RANGE or more than 45 degrees off the heading), nearest first,
+as far rows: far flag set, bearing over the full circle (sin, cos, and bearing / 45 in [-4, 4]), distance /
+FAR_RANGE up to MEMORY_RANGE / FAR_RANGE. Their geometry is computed from where the object is now: in this
+world only the agent moves objects, so that is where it saw it or put it (a held or hidden one is not
+listed). The paper's recurrent executor remembers the frames it saw; our executor reads one segment, so
+this is the episode's memory written into the observation, with the agent's own odometry.
 State (STATE_FEATURES floats): one-hot class of the held object (C), holding flag, held hot/cold/clean/sliced,
 one-hot horizon over (-30, -15, 0, 15, 30, 45, 60), horizon / 60, sin and cos of the agent's rotation; then
 free space: whether the cell 0.25 m ahead, to the left, to the right and behind is navigable (MoveAhead
@@ -51,6 +59,8 @@ FAR_COLUMNS = ("far", "far_dist")
 OBJECT_FEATURES = NUM_CLASSES + len(GEOMETRY) + len(FLAG_NAMES) + 1 + len(FAR_COLUMNS)
 FAR_RANGE = 6.0  # metres: objects beyond reach but within this distance in the field of view are listed
 MAX_FAR = 12
+MAX_MEMORY = 16  # remembered objects listed at most (object memory)
+MEMORY_RANGE = 18.0  # metres: a remembered object's distance column saturates here (larger than any floor plan)
 HORIZONS = tuple(range(HORIZON_MIN, HORIZON_MAX + 1, HORIZON_STEP))  # (-30, -15, 0, 15, 30, 45, 60)
 # Scales of the geometry features: ALFRED's default visibility distance and the half field of view, so that
 # everything in view lies in [0, 1] and [-1, 1]; the horizon over its lower bound.
@@ -124,6 +134,30 @@ def far_order(world: World, listed: int) -> list[int]:
     return cand[: max(0, min(MAX_FAR, MAX_OBJECTS - listed))]
 
 
+def _in_far_window(dist: float, bearing: float) -> bool:
+    return dist <= FAR_RANGE and abs(bearing) <= HALF_FOV
+
+
+def memory_order(world: World, listed: list[int]) -> list[int]:
+    """Indices of the remembered objects the observation lists after the `listed` ones (object memory):
+    seen earlier, not listed now, outside the far window, not hidden; nearest first, at most MAX_MEMORY
+    and MAX_OBJECTS - len(listed). Empty where the world keeps no memory."""
+    if not world.object_memory or not world.seen:
+        return []
+    v, now = world.view(), set(listed)
+    cand = [i for i in world.seen if i not in now and not world.hidden(world.objects[i])
+            and not _in_far_window(float(v.dist[i]), float(v.bearing[i]))]
+    cand.sort(key=lambda i: (round(float(v.dist[i]), 6), world.objects[i].object_id))
+    return cand[: max(0, min(MAX_MEMORY, MAX_OBJECTS - len(listed)))]
+
+
+def listed_order(world: World) -> tuple[list[int], list[int]]:
+    """(objects in view, then far and remembered ones): every row of the observation, in order."""
+    near = visible_order(world)
+    far = far_order(world, len(near))
+    return near, far + memory_order(world, near + far)
+
+
 def free_space(world: World) -> list[float]:
     """1.0 where MoveAhead would succeed after turning to each of FREE_DIRECTIONS (relative to the heading):
     the navigation rule itself (sl3.sim.rules.navigation_failure), so the feature cannot drift from it."""
@@ -141,8 +175,8 @@ def observe_compact(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The observation in the cache's compact form: class indices int16 (k,), rows float32
     (k, COMPACT_OBJECT) = feature columns C.. of the k listed objects, state float32 (COMPACT_STATE,)."""
     v = world.view()
-    near = visible_order(world)
-    order = near + far_order(world, len(near))
+    near, far_rows = listed_order(world)
+    order = near + far_rows
     cls = np.zeros(len(order), dtype=np.int16)
     rows = np.zeros((len(order), COMPACT_OBJECT), dtype=np.float32)
     for k, i in enumerate(order):
@@ -156,7 +190,7 @@ def observe_compact(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         rows[k, 5 : 5 + len(FLAG_NAMES)] = _flags(world, i)
         rows[k, 5 + len(FLAG_NAMES)] = len(o.contents) / 5.0
         if far:
-            rows[k, -2:] = (1.0, float(v.dist[i]) / FAR_RANGE)
+            rows[k, -2:] = (1.0, min(float(v.dist[i]), MEMORY_RANGE) / FAR_RANGE)
     st = np.zeros(COMPACT_STATE, dtype=np.float32)
     held = world.held_object()
     st[0] = CLASS_INDEX[held.cls] if held is not None else -1
@@ -266,9 +300,10 @@ def observation_text(world: World) -> str:
                          float(np.float32(float(v.bearing[i]) / ANGLE_SCALE)) * ANGLE_SCALE,
                          float(np.float32(float(v.elevation[i]) / ANGLE_SCALE)) * ANGLE_SCALE, fl, len(o.contents))
         )  # fmt: skip
-    far = [_far_text(world.objects[i].cls, float(np.float32(float(v.dist[i]) / FAR_RANGE)) * FAR_RANGE,
+    far = [_far_text(world.objects[i].cls,
+                     float(np.float32(min(float(v.dist[i]), MEMORY_RANGE) / FAR_RANGE)) * FAR_RANGE,
                      float(np.float32(float(v.bearing[i]) / ANGLE_SCALE)) * ANGLE_SCALE)
-           for i in far_order(world, len(near))]  # fmt: skip
+           for i in listed_order(world)[1]]  # fmt: skip
     held = world.held_object()
     hf = {f: bool(getattr(held, "is_sliced" if f == "sliced" else f)) for f in HELD_FLAGS} if held else {}
     head = _state_text(held.cls if held else None, hf, world.pose.horizon, [x > 0.5 for x in free_space(world)])

@@ -152,10 +152,10 @@ def recover_trajectory(make_world: Callable[[Trajectory], World], traj: Trajecto
 
 
 def recover_all(trajectories: Sequence[Trajectory], lib: SceneLibrary, per_run: int = 2, workers: int = 2,
-                progress: bool = True) -> tuple[list[Recovery], Counter[str]]:
+                progress: bool = True, object_memory: bool = False) -> tuple[list[Recovery], Counter[str]]:
     """`recover_trajectory` for every trajectory (over `workers` processes), and the outcomes summed."""
     return over_trajectories(trajectories, lib, partial(_recover, per_run=per_run), workers, progress,
-                             "navigation recoveries")
+                             "navigation recoveries", object_memory)
 
 
 def _recover(make: Callable[[Trajectory], World], t: Trajectory, outcomes: Counter[str], per_run: int

@@ -152,7 +152,8 @@ def relocate_trajectory(make_world: Callable[[Trajectory], World], traj: Traject
 
 def over_trajectories(trajectories: Sequence[Trajectory], lib: SceneLibrary,
                       per_trajectory: Callable[[Callable[[Trajectory], World], Trajectory, Counter[str]], list[Any]],
-                      workers: int, progress: bool, desc: str) -> tuple[list[Any], Counter[str]]:
+                      workers: int, progress: bool, desc: str, object_memory: bool = False
+                      ) -> tuple[list[Any], Counter[str]]:
     """per_trajectory(make_world, trajectory, outcomes) for every trajectory (over `workers` forked
     processes, `sl3.sim.replay.map_trajectories`): the results concatenated, the outcomes summed."""
 
@@ -162,16 +163,18 @@ def over_trajectories(trajectories: Sequence[Trajectory], lib: SceneLibrary,
 
     total: Counter[str] = Counter()
     out: list[Any] = []
-    for items, c in map_trajectories(trajectories, lib, one, workers, progress, desc=desc):
+    for items, c in map_trajectories(trajectories, lib, one, workers, progress, desc=desc,
+                                     object_memory=object_memory):
         out.extend(items)
         total.update(c)
     return out, total
 
 
 def relocate_all(trajectories: Sequence[Trajectory], lib: SceneLibrary, workers: int = 2,
-                 progress: bool = True) -> tuple[list[Relocation], Counter[str]]:
+                 progress: bool = True, object_memory: bool = False) -> tuple[list[Relocation], Counter[str]]:
     """`relocate_trajectory` for every trajectory (over `workers` processes), and the outcomes summed."""
-    return over_trajectories(trajectories, lib, relocate_trajectory, workers, progress, "planner poses")
+    return over_trajectories(trajectories, lib, relocate_trajectory, workers, progress, "planner poses",
+                             object_memory)
 
 
 __all__ = ["Relocation", "compact_steps", "fork_world", "interaction_runs", "over_trajectories", "relocate_all", "relocate_trajectory",

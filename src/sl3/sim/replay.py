@@ -140,18 +140,19 @@ def _work(args: tuple[int, int]) -> list[Any]:
     fn = _G["fn"]
     out: list[Any] = []
     for t in _G["trajs"][lo:hi]:
-        out.extend(fn(lambda tr: World(lib.for_trajectory(tr), tr, lib.constants), t))
+        out.extend(fn(lambda tr: World(lib.for_trajectory(tr), tr, lib.constants, object_memory=_G["memory"]), t))
     return out
 
 
 def map_trajectories(trajectories: Sequence[Trajectory], lib: SceneLibrary,
                      fn: Callable[[Callable[[Trajectory], World], Trajectory], Sequence[Any]], workers: int = 2,
-                     progress: bool = True, desc: str = "replay") -> list[Any]:
+                     progress: bool = True, desc: str = "replay", object_memory: bool = False) -> list[Any]:
     """fn(make_world, trajectory) for every trajectory, results concatenated in order; over `workers`
-    forked processes (chunks of 50) where the platform forks, else in this one."""
+    forked processes (chunks of 50) where the platform forks, else in this one. make_world builds worlds
+    with or without `object_memory` (sl3.sim.observation)."""
     lib.floor_plans  # build / load the scene cache before forking  # noqa: B018
     lib.prepare(trajectories)
-    _G["lib"], _G["trajs"], _G["fn"] = lib, list(trajectories), fn
+    _G["lib"], _G["trajs"], _G["fn"], _G["memory"] = lib, list(trajectories), fn, object_memory
     n = len(trajectories)
     chunk = 50
     jobs = [(lo, min(n, lo + chunk)) for lo in range(0, n, chunk)]
@@ -186,9 +187,10 @@ def replay_all(
     workers: int = 2,
     keep_obs: bool = True,
     progress: bool = True,
+    object_memory: bool = False,
 ) -> list[TrajectoryReplay]:
     return map_trajectories(trajectories, lib, lambda make, t: [replay_trajectory(make(t), t, keep_obs=keep_obs)],
-                            workers, progress)
+                            workers, progress, object_memory=object_memory)
 
 
 def summarize(split: str, results: Sequence[TrajectoryReplay], wall_s: float | None = None) -> dict[str, Any]:

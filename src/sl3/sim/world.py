@@ -57,7 +57,10 @@ __all__ = [
 class World:
     """The state of one episode and the semantics of ALFRED's 12 low-level actions."""
 
-    def __init__(self, scene: FloorPlanScene, traj: Trajectory, constants: Mapping[str, Any]) -> None:
+    def __init__(self, scene: FloorPlanScene, traj: Trajectory, constants: Mapping[str, Any],
+                 object_memory: bool = False) -> None:
+        """``object_memory``: the observation also lists the objects the agent has seen earlier in the
+        episode and no longer sees (`sl3.sim.observation`, "Object memory"); `seen` records them."""
         self.scene = scene
         self.traj = traj
         self.vis_dist = float(constants.get("VISIBILITY_DISTANCE", VISIBILITY_DISTANCE))
@@ -72,6 +75,10 @@ class World:
         self.pose = AgentPose(grid_index(p.x), grid_index(p.z), round(p.rotation) % 360, round(p.horizon))
         populate(self)
         self._view: View | None = None
+        self.object_memory = object_memory
+        self.seen: set[int] = set()  # indices of the objects the observation has listed so far (object memory)
+        if object_memory:
+            self.remember()
 
     # ---------------------------------------------------------------------------------------- the state
     def add_object(
@@ -232,7 +239,18 @@ class World:
             return False, reason, at.o, at.r
         rule.apply(self, at)
         self._view = None
+        if self.object_memory:
+            self.remember()
         return True, "", at.o, at.r
+
+    def remember(self) -> None:
+        """Add what the observation lists now (in view, and far ahead) to `seen`: the agent's memory of the
+        episode, updated after every action that changes the state (a refused one changes nothing)."""
+        from sl3.sim.observation import far_order, visible_order  # the observation builds on the world
+
+        near = visible_order(self)
+        self.seen.update(near)
+        self.seen.update(far_order(self, len(near)))
 
     # ------------------------------------------------------------------------------------------ queries
     def ancestors(self, o: Obj) -> list[Obj]:

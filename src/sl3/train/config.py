@@ -128,6 +128,13 @@ class DataConfig:
     # every group (docs/training.md, "Early stopping on which split")
     dev_split: str = "unseen"
     max_demos: int | None = 2000  # subset of train demonstrations (whole episodes), None = all
+    # observations also list what the agent saw earlier in the episode (ALFRED: sl3.sim.observation, "Object
+    # memory"); a setting of the domain, so training and evaluation build the same observations
+    object_memory: bool = False
+
+    def domain_settings(self, data_dir: str | None) -> dict[str, Any]:
+        """The keyword arguments of `sl3.domain.registry.make` for this run's domain on `data_dir`."""
+        return {"data_dir": data_dir, **({"object_memory": True} if self.object_memory else {})}
 
 
 @dataclass

@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 def run_domain(cfg: TrainConfig) -> Domain:
     """The domain a run trains on, rebuilt from its config."""
-    return make_domain(cfg.data.domain, data_dir=cfg.data.dir)
+    return make_domain(cfg.data.domain, **cfg.data.domain_settings(cfg.data.dir))
 
 
 def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume: bool = False,
