@@ -73,3 +73,28 @@ def test_the_feature_groups_name_the_columns_the_observation_puts_them_in() -> N
     assert both.state_columns == groups["free_space"].state_columns and both.drop_rows_where == ob._FAR
     with pytest.raises(UsageError, match="unknown feature group.*'colour'.*free_space"):
         spec.ablation(["colour"])
+
+
+def test_the_object_memory_is_a_setting_of_the_domain_its_caches_and_env_carry(data_dir: Path,
+                                                                              tmp_path: Path) -> None:
+    from sl3.domain.registry import make
+    from sl3.train.config import DataConfig
+
+    plain, memory = AlfredDomain(data_dir), make("alfred", **DataConfig(object_memory=True).domain_settings(data_dir))
+    assert memory.object_memory and make("alfred", **memory.settings()).object_memory
+    assert plain.settings() == {"data_dir": str(data_dir)}  # older runs' settings stay what they were
+    demos = plain.demonstrations("valid_seen")[:2]
+    cache = tmp_path / "obs.npz"
+    rows = [plain.observations(demos, cache).demo(demos[0].episode_id).obs_mask.sum()]
+    stamp = cache.stat().st_mtime_ns
+    rows.append(memory.observations(demos, cache).demo(demos[0].episode_id).obs_mask.sum())  # replayed again
+    assert cache.stat().st_mtime_ns != stamp and rows[1] > rows[0]
+    stamp = cache.stat().st_mtime_ns
+    memory.observations(demos, cache)  # same setting: reused
+    assert cache.stat().st_mtime_ns == stamp
+    assert memory.make_env().object_memory and not plain.make_env().object_memory
+    # the evaluation's shared caches are keyed by the setting, so runs with and without it do not thrash one
+    from sl3.evaluate.runner import observation_cache_path
+
+    assert observation_cache_path("valid_seen", demos, plain) == observation_cache_path("valid_seen", demos)
+    assert observation_cache_path("valid_seen", demos, memory) != observation_cache_path("valid_seen", demos)

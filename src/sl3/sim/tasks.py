@@ -136,6 +136,23 @@ def goto_target_pose(sg: Subgoal) -> tuple[int, int, int, int] | None:
     return ix, iz, (r * 90) % 360, h
 
 
+def goto_object(world: World, subgoals: tuple[Subgoal, ...] | list[Subgoal], k: int) -> Obj | None:
+    """The object ALFRED's GoTo test for GotoLocation subgoal k wants in view (see alfred_goto_satisfied):
+    the next subgoal's object; its receptacle where that object is held; the closed container an object
+    hidden inside stands for. None without a next subgoal or where its object cannot be resolved."""
+    nxt = subgoals[k + 1] if k + 1 < len(subgoals) else None
+    pa = nxt.planner_action if nxt is not None else {}
+    target = world.resolve(pa.get("objectId")) if isinstance(pa.get("objectId"), str) else None
+    if target is not None and _in_hand(world, target):
+        rec = pa.get("receptacleObjectId")
+        target = world.resolve(rec) if isinstance(rec, str) else None
+    # an object inside a closed fridge or cabinet cannot be seen before the next subgoal opens it: the
+    # closed container stands in for it (AI2-THOR would report it invisible, failing even the expert)
+    while target is not None and world.hidden(target) and target.parent is not None and not _in_hand(world, target):
+        target = world.objects[target.parent]
+    return target
+
+
 def alfred_goto_satisfied(world: World, subgoals: tuple[Subgoal, ...] | list[Subgoal], k: int) -> bool:
     """ALFRED's own success test for GotoLocation subgoal k (alfred/env/reward.py, GotoLocationAction):
     the object of the next subgoal is visible and the agent is fewer than GOTO_REACH navigation actions
@@ -147,18 +164,9 @@ def alfred_goto_satisfied(world: World, subgoals: tuple[Subgoal, ...] | list[Sub
     Without a target pose (not in ALFRED's data, but possible in converted logs) only the visibility part
     applies; without a next object, the class test of `subgoal_satisfied`.
     """
-    nxt = subgoals[k + 1] if k + 1 < len(subgoals) else None
-    pa = nxt.planner_action if nxt is not None else {}
-    target = world.resolve(pa.get("objectId")) if isinstance(pa.get("objectId"), str) else None
-    if target is not None and _in_hand(world, target):
-        rec = pa.get("receptacleObjectId")
-        target = world.resolve(rec) if isinstance(rec, str) else None
+    target = goto_object(world, subgoals, k)
     if target is None:
         return subgoal_satisfied(world, subgoals[k])
-    # an object inside a closed fridge or cabinet cannot be seen before the next subgoal opens it: the
-    # closed container stands in for it (AI2-THOR would report it invisible, failing even the expert)
-    while world.hidden(target) and target.parent is not None and not _in_hand(world, target):
-        target = world.objects[target.parent]
     if not bool(world.view().visible[target.idx]):
         return False
     goal = goto_target_pose(subgoals[k])
