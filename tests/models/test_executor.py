@@ -19,10 +19,10 @@ from .conftest import LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic
 DESCS = ["Go to the fridge", "pick up the apple and put it away"]
 
 
-def _executor(mode: str, kind: str, t5_dir) -> Executor:
+def _executor(mode: str, kind: str, t5_dir, goal: bool = False) -> Executor:
     bb = BackboneConfig(kind=f"hf:{t5_dir}") if kind == "t5" else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
     torch.manual_seed(0)
-    cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM)
+    cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM, goal_attention=goal)
     return Executor(cfg, texts=DESCS, specs=SPECS, language=LANG).eval()
 
 
@@ -32,10 +32,14 @@ def _at(obs, t):
     return f[t], m[t], s[t]
 
 
-@pytest.mark.parametrize("kind", ["tiny", "t5"])
-@pytest.mark.parametrize("mode", ["compact", "text"])
-def test_segment_scores_equal_one_step_at_a_time(mode, kind, t5_dir):
-    ex = _executor(mode, kind, t5_dir)
+# goal attention: the observation embeddings depend on the description, in the DP's batched scores as in acting
+WITH_GOAL = [(m, k, False) for m in ("compact", "text") for k in ("tiny", "t5")] + [
+    ("compact", "tiny", True), ("text", "t5", True)]
+
+
+@pytest.mark.parametrize("mode,kind,goal", WITH_GOAL)
+def test_segment_scores_equal_one_step_at_a_time(mode, kind, goal, t5_dir):
+    ex = _executor(mode, kind, t5_dir, goal)
     n, big_l = 5, 3
     acts = random_actions(n, 1)
     obs = synthetic_obs(n + 1, 2)
@@ -71,10 +75,9 @@ def _stop_after(ex: Executor, desc, seg, obs, k) -> float:
     return lp
 
 
-@pytest.mark.parametrize("kind", ["tiny", "t5"])
-@pytest.mark.parametrize("mode", ["compact", "text"])
-def test_incremental_step_equals_full_decoding(mode, kind, t5_dir):
-    ex = _executor(mode, kind, t5_dir)
+@pytest.mark.parametrize("mode,kind,goal", WITH_GOAL)
+def test_incremental_step_equals_full_decoding(mode, kind, goal, t5_dir):
+    ex = _executor(mode, kind, t5_dir, goal)
     obs = synthetic_obs(6, 3)
     state = ex.start(DESCS[0])
     outs = []
@@ -84,9 +87,10 @@ def test_incremental_step_equals_full_decoding(mode, kind, t5_dir):
         if out.stop:
             break
     steps = [o.tokens for o in outs if not o.stop]
-    emb = ex.embed_observations(Observations.coerce(obs).select(torch.arange(len(steps) + 1)))
+    memory = ex.encode_descriptions(DESCS[:1])
+    emb = ex.embed_observations(Observations.coerce(obs).select(torch.arange(len(steps) + 1)), ex.goal_queries(memory))
     with torch.no_grad():
-        logits, _, _, starts = ex.decode_windows(ex.encode_descriptions(DESCS[:1]), [steps], [emb])
+        logits, _, _, starts = ex.decode_windows(memory, [steps], [emb])
     logp = torch.log_softmax(logits[0], dim=-1)
     for i, o in enumerate(outs):
         torch.testing.assert_close(o.log_probs, logp[starts[0][i]], atol=1e-5, rtol=1e-4)
@@ -163,8 +167,9 @@ def test_compact_actions_round_trip(tmp_path):
     assert codec.step_tokens(ActionSpec("PickupObject", "NoSuchThing")) == (ActionVocab.UNK,)
 
 
-def test_batched_decoding_equals_one_segment_at_a_time(t5_dir):
-    ex = _executor("compact", "tiny", t5_dir)  # text mode decodes one segment at a time anyway
+@pytest.mark.parametrize("goal", [False, True])
+def test_batched_decoding_equals_one_segment_at_a_time(goal, t5_dir):
+    ex = _executor("compact", "tiny", t5_dir, goal)  # text mode decodes one segment at a time anyway
     obs = [synthetic_obs(2 + i, 20 + i, k_max=3 + i) for i in range(3)]  # different lengths and object counts
     descs = [DESCS[i % 2] for i in range(3)]
     assert ex.decode_segments(descs, obs, max_steps=5) == [ex.decode_segment(d, o, max_steps=5) for d, o in zip(descs, obs)]

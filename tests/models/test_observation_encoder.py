@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 from torch import nn
 
@@ -61,3 +62,32 @@ def test_an_ablation_is_the_plain_encoder_on_inputs_with_the_group_removed():
     s3[..., 4] = 5.0
     torch.testing.assert_close(ablated(f3, mask, s3), ablated(feats, mask, state))
     assert not any("keep" in k for k in plain.state_dict())  # checkpoints carry no masks
+
+
+def test_goal_attention_is_a_softmax_pool_of_the_objects_under_the_query():
+    torch.manual_seed(0)
+    enc = ObservationEncoder(obs_dim=9, state_dim=5, hidden=16, d_model=8, query_dim=4)
+    nn.init.normal_(enc.out.weight)
+    feats, state = torch.randn(6, 7, 9), torch.randn(6, 5)
+    mask = torch.rand(6, 7) < 0.5
+    mask[2] = False
+    queries = torch.randn(3, 4)
+    # reference, slot by slot: every visible slot's hidden weighted by exp(h . W q / sqrt(16))
+    h = nn.functional.relu(enc.obj(feats)) * mask[..., None]
+    for j, q in enumerate(queries):
+        wq = enc.query(q)
+        att = torch.zeros(6, 16)
+        for n in range(6):
+            vis = torch.nonzero(mask[n]).flatten().tolist()
+            if len(vis):
+                w = torch.softmax(torch.stack([h[n, k] @ wq for k in vis]) / 4.0, 0)
+                att[n] = sum(w[i] * h[n, k] for i, k in enumerate(vis))
+        m = mask[..., None]
+        mean = h.sum(1) / m.sum(1).clamp(min=1)
+        mx = torch.where(m.any(1), h.masked_fill(~m, float("-inf")).max(1).values, torch.zeros(6, 16))
+        want = enc.out(torch.cat([mean, mx, att, enc.state(state)], dim=-1))
+        torch.testing.assert_close(enc(feats, mask, state, q[None]), want, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(enc.forward_queries(feats, mask, state, queries)[j], want, rtol=1e-5, atol=1e-5)
+    assert not torch.allclose(enc(feats, mask, state, queries[:1]), enc(feats, mask, state, queries[1:2]))
+    with pytest.raises(ValueError, match="query"):
+        enc(feats, mask, state)

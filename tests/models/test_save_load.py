@@ -36,7 +36,8 @@ def _make(model: str, bb: BackboneConfig):
     if model == "proposal":
         return Proposal(ProposalConfig(backbone=bb), texts=TEXTS, specs=SPECS, language=LANG)
     mode = model.split("-")[1]
-    cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM)
+    cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM,
+                         goal_attention=model.endswith("-goal"))
     return Executor(cfg, texts=TEXTS, specs=SPECS, language=LANG)
 
 
@@ -55,7 +56,8 @@ def _outputs(model) -> list[torch.Tensor]:
 
 
 @pytest.mark.parametrize("kind", ["tiny", "minilm", "t5"])
-@pytest.mark.parametrize("model", ["controller", "proposal", "executor-text", "executor-compact"])
+@pytest.mark.parametrize("model", ["controller", "proposal", "executor-text", "executor-compact",
+                                   "executor-compact-goal"])
 def test_round_trip(model, kind, t5_dir, tmp_path):
     m = _make(model, _kind(kind, t5_dir)).eval()
     m.save_pretrained(tmp_path / "m")

@@ -97,6 +97,8 @@ class ExecutorConfig:
     zero_state_columns: tuple[int, ...] = ()
     drop_rows_where: int | None = None
     ablated: tuple[str, ...] = ()
+    # attend over the observed objects with the description (sl3.models.executor.observation_encoder)
+    goal_attention: bool = False
 
     def __post_init__(self) -> None:
         # config.json holds them as lists: a loaded config equals the saved one

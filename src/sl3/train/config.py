@@ -56,6 +56,8 @@ class ModelConfig:
     # far_objects, horizon, rotation, bearing, elevation, distance, object_flags, held_object; sl3.sim.observation):
     # the observation ablation (issue 12 part 2). Empty: everything
     drop_features: str = ""
+    # pi_E attends over the observed objects with the step's description (sl3.models.executor.observation_encoder)
+    goal_attention: bool = False
 
     @property
     def dropped(self) -> tuple[str, ...]:

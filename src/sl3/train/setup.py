@@ -122,7 +122,8 @@ def build_policy(data: RunData, policy_cls: type[Policy]) -> Policy:
                               state_dim=spec.state_dim, max_segment_len=m.max_segment_len,
                               max_description_len=m.max_description_len, max_steps=m.executor_max_steps,
                               zero_object_columns=ab.object_columns, zero_state_columns=ab.state_columns,
-                              drop_rows_where=ab.drop_rows_where, ablated=m.dropped)
+                              drop_rows_where=ab.drop_rows_where, ablated=m.dropped,
+                              goal_attention=m.goal_attention)
         texts = policy_cls().executor_texts(demos, data.annotated_ids)
         models["executor"] = Executor(ecfg, texts=texts if texts is not None else descs, specs=specs,
                                       language=language)

@@ -157,7 +157,7 @@ class Decoding(ExecutorModel):
         replaces ``state``.
         """
         prev = torch.tensor([state.next_input], dtype=torch.long, device=self.device)
-        obs = self.embed_step(obs_feats, obs_mask, state_feats)
+        obs = self.embed_step(obs_feats, obs_mask, state_feats, state.memory)
         (out,), cache = self._decode_step(state.memory, state.cache, prev, obs, greedy, generator,
                                           self._banned(allowed))
         return out, ExecutorState(state.memory, cache, out.tokens[-1], state.steps + 1)
@@ -192,7 +192,8 @@ class Decoding(ExecutorModel):
         """Teacher-force one step (an action, or None for STOP): its log-probability and the new state."""
         toks = (self.codec.stop_id,) if action is None else self.codec.step_tokens(action)
         ids = torch.tensor([[state.next_input, *toks[:-1]]], dtype=torch.long, device=self.device)
-        logp, cache = self._advance(state.memory, state.cache, ids, self.embed_step(obs_feats, obs_mask, state_feats))
+        obs = self.embed_step(obs_feats, obs_mask, state_feats, state.memory)
+        logp, cache = self._advance(state.memory, state.cache, ids, obs)
         pos = torch.arange(len(toks), device=logp.device)
         lp = float(logp[0, pos, torch.tensor(toks, device=logp.device)].sum())
         return lp, ExecutorState(state.memory, cache, toks[-1], state.steps + 1)
@@ -258,7 +259,8 @@ class Decoding(ExecutorModel):
         cache = None
         for t in range(max_steps):
             step_obs = Observations.concat([o.select(torch.tensor([t])) for o in obs])
-            steps, cache = self._decode_step(memory, cache, prev, self.embed_observations(step_obs))
+            steps, cache = self._decode_step(memory, cache, prev,
+                                            self.embed_observations(step_obs, self.goal_queries(memory)))
             for i, res in enumerate(steps):
                 if done[i]:
                     continue

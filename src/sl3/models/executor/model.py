@@ -90,7 +90,7 @@ class ExecutorModel(Saveable):
             self.codec = TextActionCodec(tokenizer, language)
         self.obs_encoder = ObservationEncoder(config.obs_dim, config.state_dim, config.obs_hidden, d,
                                               tuple(config.zero_object_columns), tuple(config.zero_state_columns),
-                                              config.drop_rows_where)
+                                              config.drop_rows_where, d if config.goal_attention else 0)
 
     @torch.no_grad()
     def _warm_start_actions(self, vocab: ActionVocab) -> None:
@@ -135,15 +135,27 @@ class ExecutorModel(Saveable):
         """Next-token logits over the codec's ids: hidden (..., d_model) -> (..., V)."""
         return self.action_head(hidden) if self.config.action_mode == "compact" else self.backbone.lm_logits(hidden)
 
-    def embed_observations(self, obs: Observations) -> Tensor:
-        """(T, K, F), (T, K), (T, S) -> (T, d_model) (zeros when the config has no observation inputs)."""
+    def goal_queries(self, memory: Memory) -> Tensor | None:
+        """The goal attention's query per description: the mean of its encoder states (B, d_model); None
+        without goal attention."""
+        if not self.config.goal_attention:
+            return None
+        m = memory.mask.to(memory.hidden.dtype)[..., None]
+        return (memory.hidden * m).sum(1) / m.sum(1).clamp(min=1.0)
+
+    def embed_observations(self, obs: Observations, queries: Tensor | None = None) -> Tensor:
+        """(T, K, F), (T, K), (T, S) -> (T, d_model) (zeros when the config has no observation inputs);
+        ``queries`` (T or 1, d_model): the goal attention's (`goal_queries`), required exactly with it."""
         obs = obs.to(self.device)
-        e = self.obs_encoder(obs.obs_feats, obs.obs_mask, obs.state_feats)
+        e = self.obs_encoder(obs.obs_feats, obs.obs_mask, obs.state_feats, queries)
         return e if e.shape[-1] else e.new_zeros((e.shape[0], self.backbone.d_model))
 
-    def embed_step(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor) -> Tensor:
-        """One step's observation (K, F), (K,), (S,) -> (1, d_model)."""
-        return self.embed_observations(Observations.stack([(obs_feats, obs_mask, state_feats)]))
+    def embed_step(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor, memory: Memory | None = None
+                   ) -> Tensor:
+        """One step's observation (K, F), (K,), (S,) -> (1, d_model); ``memory``: the description's (one row),
+        which the goal attention reads."""
+        queries = self.goal_queries(memory) if memory is not None else None
+        return self.embed_observations(Observations.stack([(obs_feats, obs_mask, state_feats)]), queries)
 
     # ------------------------------------------------------------------ teacher forcing
 
@@ -188,12 +200,15 @@ class ExecutorModel(Saveable):
         hidden, _ = self.backbone.decode(memory, inputs_embeds=x)
         return self.logits(hidden).float(), tgt, mask, starts
 
-    def _segments_obs(self, observations: Sequence[Any], lengths: Sequence[int]) -> list[Tensor]:
+    def _segments_obs(self, observations: Sequence[Any], lengths: Sequence[int], memory: Memory) -> list[Tensor]:
         """Embeddings of the lengths[b] + 1 steps of each segment (the last observation reused if missing),
-        computed in one batched call."""
+        computed in one batched call; ``memory``: one row per segment (its description's)."""
         parts = [Observations.coerce(o).select(torch.arange(n + 1)) for o, n in zip(observations, lengths, strict=True)]
         joined = Observations.concat(parts)
-        return list(self.embed_observations(joined).split([n + 1 for n in lengths]))
+        queries = self.goal_queries(memory)
+        if queries is not None:
+            queries = queries.repeat_interleave(torch.as_tensor([n + 1 for n in lengths], device=queries.device), 0)
+        return list(self.embed_observations(joined, queries).split([n + 1 for n in lengths]))
 
     def token_log_probs(
         self,
@@ -206,7 +221,7 @@ class ExecutorModel(Saveable):
             raise ValueError("descriptions, actions and observations differ in length")
         memory = self.encode_descriptions(descriptions)
         windows = [[self.codec.step_tokens(a) for a in seg] for seg in actions]
-        obs_e = self._segments_obs(observations, [len(seg) for seg in actions])
+        obs_e = self._segments_obs(observations, [len(seg) for seg in actions], memory)
         logits, tgt, mask, _ = self.decode_windows(memory, windows, obs_e)
         lp = torch.log_softmax(logits, dim=-1).gather(-1, tgt[..., None]).squeeze(-1)
         return lp.masked_fill(~mask, 0.0), mask

@@ -3,6 +3,12 @@
 The paper projects ResNet features of the current frame to the token width and feeds them to the
 decoder. Our observations are a padded set of visible objects plus agent state features
 (`sl3.domain.Observations`), so one step's observation is pooled over its visible objects first.
+
+Goal attention (`model.goal_attention`, off by default): the pooled vector gains an attention pool over the
+objects whose query is the step's description (the mean of its encoder states), so that "go to the fridge"
+can pick the fridge's row, distance and bearing out of 40; the mean and max pools cannot tell which of the
+objects the step is about. ALFRED's seq2seq baseline (Shridhar et al. 2020) attends over the frame's
+features with its language state the same way.
 """
 
 from __future__ import annotations
@@ -13,7 +19,8 @@ from torch import Tensor, nn
 
 class ObservationEncoder(nn.Module):
     """Per-object MLP (F -> h -> h), masked mean and masked max over the visible objects, a linear state
-    projection (S -> h), and a linear map of the concatenation (3h) to d_model.
+    projection (S -> h), and a linear map of the concatenation (3h) to d_model. With ``query_dim`` > 0
+    (goal attention) also softmax_k(h_k . W q / sqrt(h)) h_k for a query q (query_dim,) per step: 4h.
 
     ``obs_dim`` = 0 or ``state_dim`` = 0 leaves that input out; with both 0 the encoder has no parameters
     and embeds every step as an empty vector. An ablation (``zero_object_columns``, ``zero_state_columns``,
@@ -23,7 +30,7 @@ class ObservationEncoder(nn.Module):
 
     def __init__(self, obs_dim: int, state_dim: int, hidden: int, d_model: int,
                  zero_object_columns: tuple[int, ...] = (), zero_state_columns: tuple[int, ...] = (),
-                 drop_rows_where: int | None = None):
+                 drop_rows_where: int | None = None, query_dim: int = 0):
         super().__init__()
         self.obs_dim, self.state_dim = obs_dim, state_dim
         self.drop_rows_where = drop_rows_where
@@ -32,9 +39,13 @@ class ObservationEncoder(nn.Module):
         self.register_buffer("state_keep", _keep(state_dim, zero_state_columns), persistent=False)
         self.ablates = bool(zero_object_columns or zero_state_columns or drop_rows_where is not None)
         parts = 0
+        self.query_dim = query_dim if obs_dim else 0
         if obs_dim:
             self.obj = nn.Sequential(nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
             parts += 2 * hidden
+        if self.query_dim:
+            self.query = nn.Linear(query_dim, hidden)
+            parts += hidden
         if state_dim:
             self.state = nn.Linear(state_dim, hidden)
             parts += hidden
@@ -44,31 +55,62 @@ class ObservationEncoder(nn.Module):
             nn.init.normal_(self.out.weight, std=0.02)
             nn.init.zeros_(self.out.bias)
 
-    def forward(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor) -> Tensor:
+    def forward(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor, query: Tensor | None = None
+                ) -> Tensor:
         """obs_feats (N, K, F), obs_mask (N, K) bool, state_feats (N, S) -> (N, d_model), or (N, 0) when the
-        encoder has no inputs. A step with no visible object pools to zeros."""
-        n = obs_feats.shape[0]
+        encoder has no inputs. A step with no visible object pools to zeros. ``query`` (N or 1, query_dim):
+        the goal attention's, required exactly when the encoder has one."""
         if self.out is None:
-            return obs_feats.new_zeros((n, 0))
+            return obs_feats.new_zeros((obs_feats.shape[0], 0))
+        if (query is None) != (self.query_dim == 0):
+            raise ValueError("a query is needed exactly when the encoder has goal attention")
+        pooled, h, m, state = self.encode(obs_feats, obs_mask, state_feats)
+        att = [self.attend(h, m, query)] if query is not None else []
+        return self.out(torch.cat(pooled + att + state, dim=-1))
+
+    def forward_queries(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor, queries: Tensor) -> Tensor:
+        """The N steps under each of M goal-attention queries (M, query_dim) -> (M, N, d_model), the objects
+        encoded once (the DP scores one demonstration's steps under all its descriptions)."""
+        assert self.out is not None and self.query_dim
+        pooled, h, m, state = self.encode(obs_feats, obs_mask, state_feats)
+        return torch.stack([self.out(torch.cat(pooled + [self.attend(h, m, q[None])] + state, dim=-1))
+                            for q in queries])
+
+    def encode(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor
+               ) -> tuple[list[Tensor], Tensor, Tensor, list[Tensor]]:
+        """The parts before the output map: [mean, max] pools (N, hid) each, the object hiddens (N, K, hid)
+        and mask (N, K) the goal attention reads, [state projection (N, hid)] (empty lists for absent inputs)."""
+        n = obs_feats.shape[0]
         if self.ablates:
             obs_feats, obs_mask, state_feats = self.ablate(obs_feats, obs_mask, state_feats)
-        parts = []
+        pooled: list[Tensor] = []
+        m = obs_mask.bool()
+        h = obs_feats.new_zeros((*m.shape, 0))
         if self.obs_dim:
-            m = obs_mask.bool()
             # The MLP runs on the visible objects only, packed: about 10 of the 40 slots are filled in ALFRED
             # (measured on train), and the padded slots never reach the pooled output.
             visible = nn.functional.relu(self.obj(obs_feats[m].float()))  # (visible objects, h)
             h = visible.new_zeros((*m.shape, visible.shape[-1])).masked_scatter(m[..., None], visible)
             count = m.sum(1, keepdim=True).clamp(min=1)
-            parts.append(h.sum(1) / count)
+            pooled.append(h.sum(1) / count)
             if h.shape[1]:
                 mx = h.masked_fill(~m[..., None], float("-inf")).max(1).values
-                parts.append(torch.where(m.any(1, keepdim=True), mx, torch.zeros_like(mx)))
+                pooled.append(torch.where(m.any(1, keepdim=True), mx, torch.zeros_like(mx)))
             else:
-                parts.append(h.new_zeros((n, h.shape[-1])))
-        if self.state_dim:
-            parts.append(self.state(state_feats.float()))
-        return self.out(torch.cat(parts, dim=-1))
+                pooled.append(h.new_zeros((n, h.shape[-1])))
+        state = [self.state(state_feats.float())] if self.state_dim else []
+        return pooled, h, m, state
+
+    def attend(self, h: Tensor, m: Tensor, query: Tensor) -> Tensor:
+        """Goal attention: object hiddens h (N, K, hid), mask m (N, K), query (N or 1, query_dim) -> (N, hid);
+        zeros for a step with no object."""
+        q = self.query(query.float()).expand(h.shape[0], -1)  # (N, hid)
+        if not h.shape[1]:
+            return q.new_zeros(q.shape)
+        score = torch.einsum("nkh,nh->nk", h, q) / h.shape[-1] ** 0.5
+        # a step with no object has all scores -inf: softmax gives NaN there, which is zeroed
+        w = torch.softmax(score.masked_fill(~m, float("-inf")), dim=-1).nan_to_num(0.0)  # (N, K)
+        return torch.einsum("nk,nkh->nh", w, h)
 
     def ablate(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """The inputs with the ablation applied: (N, K, F), (N, K), (N, S) as given."""

@@ -89,7 +89,12 @@ class SegmentScoring(ExecutorModel):
         if n == 0 or m == 0:
             return out
         memory = self.encode_descriptions(descriptions)
-        obs_all = self.embed_observations(obs.select(torch.arange(n + 1)))
+        steps = obs.select(torch.arange(n + 1)).to(self.device)
+        queries = self.goal_queries(memory)
+        if queries is None:  # the same embeddings under every description
+            obs_all = self.embed_observations(steps).expand(m, -1, -1)
+        else:  # the objects encoded once, pooled under each description (goal attention)
+            obs_all = self.obs_encoder.forward_queries(steps.obs_feats, steps.obs_mask, steps.state_feats, queries)
         toks = [self.codec.step_tokens(a) for a in actions]
         vocab = self.logits(memory.hidden[:1, :1]).shape[-1]
         if max_tokens is None:
@@ -117,13 +122,13 @@ class SegmentScoring(ExecutorModel):
     ) -> None:
         """Fill out[k, :, j] for the chunk's jobs from one teacher-forced pass over their windows.
 
-        obs_all: (n + 1, d_model) observation embeddings of the demonstration; win[(k, j)]: actions in the
-        job's window (<= L).
+        obs_all: (m, n + 1, d_model) observation embeddings of the demonstration under each description;
+        win[(k, j)]: actions in the job's window (<= L).
         """
         ks = [k for k, _ in chunk]
         js = torch.tensor([j for _, j in chunk], dtype=torch.long, device=self.device)
         windows = [toks[k : k + win[job]] for job, k in zip(chunk, ks)]
-        obs_e = [obs_all[k : k + win[job] + 1] for job, k in zip(chunk, ks)]
+        obs_e = [obs_all[j, k : k + win[job] + 1] for job, k, j in zip(chunk, ks, js.tolist())]
         logits, tgt, mask, starts = self.decode_windows(memory.index_select(js), windows, obs_e)
         lse = torch.logsumexp(logits, dim=-1)
         tgt_lp = (logits.gather(-1, tgt[..., None]).squeeze(-1) - lse).masked_fill(~mask, 0.0)
