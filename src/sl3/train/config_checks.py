@@ -78,7 +78,8 @@ RULES: tuple[Rule, ...] = (
     Rule("data.max_demos", "int", 10, optional=True),
 )
 BOOLS = ("model.pretrained", "algorithm.no_latent", "algorithm.gold_alignments", "algorithm.relabel_with_plans",
-         "algorithm.dp_dev", "algorithm.final_q_update", "algorithm.replayed_runs")  # fmt: skip
+         "algorithm.dp_dev", "algorithm.final_q_update", "algorithm.replayed_runs", "model.goal_attention",
+         "data.object_memory")  # fmt: skip
 STRINGS = ("preset", "device", "model.backbone", "algorithm.policy", "algorithm.hmm", "algorithm.segment_count",
            "data.domain")
 
