@@ -64,3 +64,17 @@ def test_reproduce_experiments_on_micro(tmp_path: Path, data_dir: Path, capsys: 
     assert json.loads(capsys.readouterr().out)["rows"] == summary["rows"]
     assert main(["reproduce", "--preset", "micro", "--jobs", "2", "--out", str(out)]) == 2  # variants: serial
     assert main(["reproduce", "--preset", "micro", "--experiments", "--fractions", "7", "--out", str(out)]) == 2
+
+
+def test_no_latent_gets_the_update_budget_of_the_latent_rows():
+    """It updates on the annotated tenth only: ten times the preset's epochs make the gradient steps equal."""
+    from sl3.evaluate.report import no_latent_overrides
+    from sl3.train.config import preset_config
+
+    nl = next(e for e in experiments_for(False, (), (3, 8)) if e.name == "no-latent")
+    assert nl.overrides["algorithm.no_latent"] and nl.overrides["data.fraction"] == 0.1
+    assert (nl.overrides["optim.max_epochs"], nl.overrides["optim.controller_epochs"]) == (30, 80)
+    assert nl.key != "no-latent"  # runs of the old, unmatched ablation are never reused for it
+    o = preset_config("default").optim
+    got = no_latent_overrides("default")
+    assert (got["optim.max_epochs"], got["optim.controller_epochs"]) == (10 * o.max_epochs, 10 * o.controller_epochs)

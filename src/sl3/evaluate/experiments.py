@@ -42,10 +42,19 @@ class Claim:
     source: str
 
 
-def experiments_for(pretrained_backbone: bool, fractions: Sequence[float] = FRACTIONS) -> list[Experiment]:
-    """The supervision fractions, then the ablations (no-pretrain only where a pretrained backbone is used)."""
+def experiments_for(pretrained_backbone: bool, fractions: Sequence[float] = FRACTIONS,
+                    epochs: tuple[int, int] = (3, 8)) -> list[Experiment]:
+    """The supervision fractions, then the ablations (no-pretrain only where a pretrained backbone is used).
+
+    ``epochs``: the preset's (pi_E, pi_C) epochs per update. no-latent updates on the annotated 10% only, so
+    at the same epochs it would take a tenth of the gradient steps of the (SL)^3 rows (measured at quick:
+    ~230 against ~2,400 for pi_E, and 3.7 offline Avg); it gets ten times the epochs, the same update
+    budget, and still stops early on its dev NLL (`optim.patience`)."""
+    scale = round(1 / 0.1)
     out = [Experiment(_frac_name(f), f"sup-{f:g}", {"data.fraction": f}) for f in fractions]
-    out += [Experiment("no-latent", "no-latent", {"data.fraction": 0.1, "algorithm.no_latent": True}),
+    out += [Experiment("no-latent", "no-latent-matched",
+                       {"data.fraction": 0.1, "algorithm.no_latent": True, "optim.max_epochs": epochs[0] * scale,
+                        "optim.controller_epochs": epochs[1] * scale}),
             Experiment("(SL)^3 (ground-truth alignments)", "gold",
                        {"data.fraction": 0.1, "algorithm.gold_alignments": True})]
     if pretrained_backbone:
@@ -147,8 +156,9 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    pretrained = preset_config(preset).model.backbone != "tiny"
-    exps = experiments_for(pretrained, fractions)
+    base = preset_config(preset, extra or {})
+    exps = experiments_for(base.model.backbone != "tiny", fractions,
+                           (base.optim.max_epochs, base.optim.controller_epochs))
     todo = [(e, seed) for seed in range(seeds) for e in exps]
     found: dict[str, dict[int, float]] = {}
     summary: dict[str, Any] = {}

@@ -30,6 +30,16 @@ class Variant:
     paper_row: str | None = None
 
 
+def no_latent_overrides(preset: str) -> dict[str, Any]:
+    """The no-latent ablation at the (SL)^3 rows' update budget (`sl3.evaluate.experiments.experiments_for`)."""
+    from sl3.evaluate.experiments import experiments_for
+    from sl3.train.config import preset_config
+
+    o = preset_config(preset).optim
+    return next(e.overrides for e in experiments_for(False, (), (o.max_epochs, o.controller_epochs))
+                if e.name == "no-latent")
+
+
 def variants_for(preset: str) -> list[Variant]:
     base = [
         Variant("(SL)^3 (10%)", "sl3-10", {"data.fraction": 0.1}, "(SL)^3 (10%)"),
@@ -42,7 +52,7 @@ def variants_for(preset: str) -> list[Variant]:
     return base + [
         Variant("(SL)^3 (100%)", "sl3-100", {"data.fraction": 1.0}, "(SL)^3 (100%)"),
         Variant("no-pretrain", "no-pretrain", {"data.fraction": 0.1, "model.pretrained": False}, "no-pretrain"),
-        Variant("no-latent", "no-latent", {"data.fraction": 0.1, "algorithm.no_latent": True}, "no-latent"),
+        Variant("no-latent", "no-latent-matched", no_latent_overrides(preset), "no-latent"),
         Variant("(SL)^3 (ground-truth alignments)", "gold", {"data.fraction": 0.1, "algorithm.gold_alignments": True},
                 "(SL)^3 (ground-truth alignments)"),
     ]
