@@ -179,12 +179,15 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"model.pretrained": False},
     {"algorithm.segment_count": "model_dp"},
     # two flags a run: each micro run costs about a minute of the suite's 15
-    {"algorithm.replayed_runs": True, "algorithm.segment_count": "model"},
+    {"algorithm.replayed_runs": True, "algorithm.segment_count": "model", "data.object_memory": True,
+     "model.goal_attention": True},
     {"algorithm.nav_recovery": 1, "model.drop_features": "free_space,far_objects"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})
-    run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
+    memory = flags.get("data.object_memory", False)
+    # the shared cache holds observations without the object memory: a memory run replays its own
+    run = train(cfg, tmp_path / "run", obs_cache=None if memory else obs_cache)
     saved = json.loads((run / "config.json").read_text())
     for k, v in flags.items():
         section, name = k.split(".")
@@ -198,6 +201,13 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
         assert [r["phase"] for r in recs] == ["it1.update", "it2.update"]
         assert all(r["examples"] > 0 and r["runs"] > 0 for r in recs), recs
         assert (run / "replayed_runs.npz").exists()
+    if memory:
+        from sl3.sim.replay import ObservationCache
+
+        assert all(ObservationCache(run / f).meta.get("object_memory") for f in ("observations.npz",
+                                                                                  "replayed_runs.npz"))
+        ex = json.loads((run / "models" / "executor" / "config.json").read_text())
+        assert ex.get("config", ex)["goal_attention"] is True
     if flags.get("model.drop_features"):
         ex = json.loads((run / "models" / "executor" / "config.json").read_text())
         ex = ex.get("config", ex)
