@@ -46,15 +46,12 @@ def experiments_for(pretrained_backbone: bool, fractions: Sequence[float] = FRAC
                     epochs: tuple[int, int] = (3, 8)) -> list[Experiment]:
     """The supervision fractions, then the ablations (no-pretrain only where a pretrained backbone is used).
 
-    ``epochs``: the preset's (pi_E, pi_C) epochs per update. no-latent updates on the annotated 10% only, so
-    at the same epochs it would take a tenth of the gradient steps of the (SL)^3 rows (measured at quick:
-    ~230 against ~2,400 for pi_E, and 3.7 offline Avg); it gets ten times the epochs, the same update
-    budget, and still stops early on its dev NLL (`optim.patience`)."""
-    scale = round(1 / 0.1)
+    ``epochs``: the preset's (pi_E, pi_C) epochs per update; no-latent trains at the latent rows' update
+    budget (`sl3.evaluate.report.matched_no_latent`)."""
+    from sl3.evaluate.report import matched_no_latent
+
     out = [Experiment(_frac_name(f), f"sup-{f:g}", {"data.fraction": f}) for f in fractions]
-    out += [Experiment("no-latent", "no-latent-matched",
-                       {"data.fraction": 0.1, "algorithm.no_latent": True, "optim.max_epochs": epochs[0] * scale,
-                        "optim.controller_epochs": epochs[1] * scale}),
+    out += [Experiment("no-latent", "no-latent-matched", matched_no_latent(epochs)),
             Experiment("(SL)^3 (ground-truth alignments)", "gold",
                        {"data.fraction": 0.1, "algorithm.gold_alignments": True})]
     if pretrained_backbone:
