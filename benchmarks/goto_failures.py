@@ -57,16 +57,21 @@ def distances_to(world: Any, goal: tuple[int, int, int, int]) -> dict[Any, int]:
     return dist
 
 
+def dev_trajectories(domain: Any, run: str, limit: int) -> list[Any]:
+    """One demonstration per dev trajectory of the run (one annotation each, as the evaluation does), at
+    most `limit` of them, evenly spaced."""
+    dev_ids = set(Manifest.load(f"{run}/manifest.json").dev)
+    seen: set[str] = set()
+    demos = [d for d in domain.demonstrations("train") if d.demo_id in dev_ids
+             and not (d.trajectory.task_id in seen or seen.add(d.trajectory.task_id))]
+    return demos if limit >= len(demos) else [demos[round(i * len(demos) / limit)] for i in range(limit)]
+
+
 def diagnose(run: str, data: str | None, limit: int, stop_gate: bool = False) -> dict[str, Any]:
     agent, cfg = load_agent(run, data=data)
     agent.stop_gate = stop_gate
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(data))
-    dev_ids = set(Manifest.load(f"{run}/manifest.json").dev)
-    demos = [d for d in domain.demonstrations("train") if d.demo_id in dev_ids]
-    seen: set[str] = set()  # one annotation per trajectory, as the evaluation does
-    demos = [d for d in demos if not (d.trajectory.task_id in seen or seen.add(d.trajectory.task_id))]
-    if limit < len(demos):
-        demos = [demos[round(i * len(demos) / limit)] for i in range(limit)]
+    demos = dev_trajectories(domain, run, limit)
     env = domain.make_env(max_steps=1000)
     rows: list[dict[str, Any]] = []
     for d in demos:

@@ -16,23 +16,15 @@ from sl3.alfred.paths import resolve_data_dir
 from sl3.domain.registry import make as make_domain
 from sl3.sim import observation as ob
 from sl3.sim.tasks import goto_object, goto_target_pose
-from sl3.train.manifest import Manifest
 
-
-def dev_trajectories(run: str, data: str, limit: int) -> list:
-    """One demonstration per dev trajectory of the run, `limit` of them evenly spaced."""
-    domain = make_domain("alfred", data_dir=data)
-    dev_ids = set(Manifest.load(f"{run}/manifest.json").dev)
-    seen: set[str] = set()
-    demos = [d for d in domain.demonstrations("train") if d.demo_id in dev_ids
-             and not (d.trajectory.task_id in seen or seen.add(d.trajectory.task_id))]
-    return demos if limit >= len(demos) else [demos[round(i * len(demos) / limit)] for i in range(limit)]
+from goto_failures import dev_trajectories  # the sibling benchmark: the same dev trajectories
 
 
 def count(run: str, data: str, limit: int) -> Counter[str]:
-    env = make_domain("alfred", data_dir=data, object_memory=True).make_env(max_steps=1000)
+    domain = make_domain("alfred", data_dir=data, object_memory=True)
+    env = domain.make_env(max_steps=1000)
     c: Counter[str] = Counter()
-    for d in dev_trajectories(run, data, limit):
+    for d in dev_trajectories(domain, run, limit):
         cuts, sgs = [0, *d.gold_boundaries], d.trajectory.subgoals
         for k, sg in enumerate(sgs):
             if sg.action != "GotoLocation" or goto_target_pose(sg) is None or k + 1 >= len(sgs):

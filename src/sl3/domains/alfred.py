@@ -73,7 +73,7 @@ def build_store(trajectories: Iterable[Trajectory], data_dir: Path, cache_path: 
         if cache is None:  # damaged: rebuilt below, never trusted
             log.warning("observation cache %s is damaged (%s); replaying the experts to rebuild it",
                         cache_path, problem)
-        elif all(t in cache for t in wanted) and bool(cache.meta.get("object_memory", False)) == object_memory:
+        elif all(t in cache for t in wanted) and same_memory(cache, object_memory):
             return ObservationStore(cache)
     log.info("replaying %d expert trajectories in the simulator for their observations (cached in %s) ...",
              len(trajs), cache_path)
@@ -91,17 +91,23 @@ def memory_meta(object_memory: bool) -> dict[str, Any]:
     return {"object_memory": True} if object_memory else {}
 
 
-def reusable_cache(cache: Path, what: str, trajectories: Iterable[str], **meta: Any) -> Any:
+def same_memory(opened: Any, object_memory: bool) -> bool:
+    """Whether an opened cache was made with this object-memory setting (`memory_meta`)."""
+    return bool(opened.meta.get("object_memory", False)) == object_memory
+
+
+def reusable_cache(cache: Path, what: str, trajectories: Iterable[str], object_memory: bool = False,
+                   **meta: Any) -> Any:
     """The observation cache at `cache` if it is sound, holds every one of `trajectories` (its meta
-    "trajectories") and was made with `meta`; else None, to be built again (a damaged one is logged)."""
+    "trajectories") and was made with `meta` and `object_memory`; else None, to be built again (a damaged
+    one is logged)."""
     if not cache.exists():
         return None
     opened, problem = open_valid_cache(cache)
     if opened is None:
         log.warning("%s cache %s is damaged (%s); it is built again", what, cache, problem)
         return None
-    if any(opened.meta.get(k) != v for k, v in meta.items()) or (
-            opened.meta.get("object_memory", False) != meta.get("object_memory", False)):
+    if any(opened.meta.get(k) != v for k, v in meta.items()) or not same_memory(opened, object_memory):
         return None
     return opened if set(trajectories) <= set(opened.meta.get("trajectories", ())) else None
 
@@ -168,7 +174,7 @@ class AlfredDomain:
 
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         cache = Path(cache)
-        opened = reusable_cache(cache, "replayed-runs", trajs, **memory_meta(self.object_memory))
+        opened = reusable_cache(cache, "replayed-runs", trajs, self.object_memory)
         if opened is None:
             log.info("replaying the interactions of %d trajectories from the planner's poses (cached in %s) ...",
                      len(trajs), cache)
@@ -196,8 +202,7 @@ class AlfredDomain:
 
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}
         cache = Path(cache)
-        opened = reusable_cache(cache, "navigation-recoveries", trajs, per_run=per_run,
-                                **memory_meta(self.object_memory))
+        opened = reusable_cache(cache, "navigation-recoveries", trajs, self.object_memory, per_run=per_run)
         if opened is None:
             log.info("planning back to the expert's poses from %d draws per navigation run of %d trajectories "
                      "(cached in %s) ...", per_run, len(trajs), cache)

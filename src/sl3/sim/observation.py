@@ -291,7 +291,7 @@ def observation_text(world: World) -> str:
     Built from the world directly (the same numbers as the tensors, rounded as float32)."""
     v = world.view()
     parts = []
-    near = visible_order(world)
+    near, rest = listed_order(world)
     for i in near:
         o = world.objects[i]
         fl = dict(zip(FLAG_NAMES, (bool(x) for x in _flags(world, i))))
@@ -303,7 +303,7 @@ def observation_text(world: World) -> str:
     far = [_far_text(world.objects[i].cls,
                      float(np.float32(min(float(v.dist[i]), MEMORY_RANGE) / FAR_RANGE)) * FAR_RANGE,
                      float(np.float32(float(v.bearing[i]) / ANGLE_SCALE)) * ANGLE_SCALE)
-           for i in listed_order(world)[1]]  # fmt: skip
+           for i in rest]  # fmt: skip
     held = world.held_object()
     hf = {f: bool(getattr(held, "is_sliced" if f == "sliced" else f)) for f in HELD_FLAGS} if held else {}
     head = _state_text(held.cls if held else None, hf, world.pose.horizon, [x > 0.5 for x in free_space(world)])

@@ -137,8 +137,8 @@ class ExecutorModel(Saveable):
 
     def goal_queries(self, memory: Memory) -> Tensor | None:
         """The goal attention's query per description: the mean of its encoder states (B, d_model); None
-        without goal attention."""
-        if not self.config.goal_attention:
+        where the observation encoder has no goal attention (off, or no object inputs to attend over)."""
+        if not self.obs_encoder.query_dim:
             return None
         m = memory.mask.to(memory.hidden.dtype)[..., None]
         return (memory.hidden * m).sum(1) / m.sum(1).clamp(min=1.0)
