@@ -83,6 +83,9 @@ class OptimConfig:
     bucket_by_length: bool = True
     # autocast of the forward passes in training and DP scoring (sl3.train.precision): fp32 | bf16 | fp16 (CUDA)
     precision: str = "fp32"
+    # class-balanced pi_E training tokens (sl3.train.action_balance): weight n_c^-action_balance per target id,
+    # mean 1; 0 = the paper's eq. 1. The dev objective stays eq. 1 (its logged train nll is the weighted one)
+    action_balance: float = 0.0
 
 
 @dataclass

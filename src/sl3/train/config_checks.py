@@ -72,6 +72,7 @@ RULES: tuple[Rule, ...] = (
     Rule("optim.q_epochs", "int", 1),
     Rule("optim.q_init_epochs", "int", 1),
     Rule("optim.controller_epochs", "int", 1),
+    Rule("optim.action_balance", "float", 0.0, 1.0),
     Rule("algorithm.iterations", "int", 1),
     Rule("data.fraction", "float", 0.01, 1.0, optional=True),
     Rule("data.dev_fraction", "float", 0.0, 1.0, high_open=True),

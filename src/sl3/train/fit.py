@@ -99,6 +99,7 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
     epochs_run = 0
     b = settings.batch_size
     size = getattr(fn, "size", None)
+    train_fn = getattr(fn, "train", None) or fn  # an Objective may fit something other than its dev measure
     sizes = [size(x) for x in train] if settings.bucket_by_length and size is not None else None
     saved = checkpoints.load(name) if checkpoints else None
     if saved is not None:
@@ -143,7 +144,7 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
             opt.zero_grad(set_to_none=True)
             if mine:
                 with autocast(settings.precision, device):
-                    loss = -fn(model, mine).float().sum() / len(idx)
+                    loss = -train_fn(model, mine).float().sum() / len(idx)
                 (scaler.scale(loss) if scaler else loss).backward()
                 total += loss.item() * len(idx)
             if scaler:

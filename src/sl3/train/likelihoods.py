@@ -15,10 +15,13 @@ import torch
 
 @dataclass(frozen=True)
 class Objective:
-    """A model's per-example log-likelihood and the size of one example (for length-bucketed batches)."""
+    """A model's per-example log-likelihood and the size of one example (for length-bucketed batches);
+    ``train`` (optional): what the training batches fit instead, where it differs from what the dev split
+    measures (a class-balanced executor, `sl3.train.action_balance`)."""
 
     log_likelihood: Callable[[Any, Sequence[Any]], torch.Tensor]
     size: Callable[[Any], int]
+    train: Callable[[Any, Sequence[Any]], torch.Tensor] | None = None
 
     def __call__(self, model: Any, batch: Sequence[Any]) -> torch.Tensor:
         return self.log_likelihood(model, batch)
@@ -40,9 +43,16 @@ controller_ll = Objective(_controller, lambda b: sum(len(t) for t in b.plan))
 proposal_ll = Objective(_proposal, lambda b: len(b.segment) + len(b.next_segment or ()))
 
 
-def executor_ll(store: Any) -> Objective:
-    def fn(model: Any, batch: Sequence[Any]) -> torch.Tensor:
-        return model.log_likelihood([b.description for b in batch], [list(b.actions) for b in batch],
-                                    [store.segment(b.episode_id, b.start, len(b.actions)) for b in batch])
+def executor_ll(store: Any, token_weights: torch.Tensor | None = None) -> Objective:
+    """pi_E's eq. 1 over segment examples whose observations `store` holds; with ``token_weights`` (by target
+    id) the training batches fit the weighted sum instead, the dev split still eq. 1."""
 
-    return Objective(fn, lambda b: len(b.actions))
+    def ll(model: Any, batch: Sequence[Any], weights: torch.Tensor | None = None) -> torch.Tensor:
+        return model.log_likelihood([b.description for b in batch], [list(b.actions) for b in batch],
+                                    [store.segment(b.episode_id, b.start, len(b.actions)) for b in batch],
+                                    token_weights=weights)
+
+    def weighted(model: Any, batch: Sequence[Any]) -> torch.Tensor:
+        return ll(model, batch, token_weights)
+
+    return Objective(ll, lambda b: len(b.actions), weighted if token_weights is not None else None)

@@ -41,6 +41,7 @@ from sl3.train.examples import (
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
 from sl3.train.labelling import item_key, label_segments, per_demo, segment_items
+from sl3.train.action_balance import executor_token_weights
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
 from sl3.train.precision import autocast
 from sl3.train.extra_examples import ExtraExamples
@@ -211,7 +212,8 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
         ck = self.epoch_checkpoints(phase)
         fit(self.policy.controller, controller_ll, plans, dplans,
             self.fit_settings(seed + 1, self.cfg.optim.controller_epochs), "pi_C", self.log, self.world, phase, ck)
-        fit(self.policy.executor, executor_ll(store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
+        weights = executor_token_weights(self.policy.executor, [x.actions for x in segs], self.cfg.optim.action_balance)
+        fit(self.policy.executor, executor_ll(store, weights), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
             self.log, self.world, phase, ck)
         if phase == f"it{self.cfg.algorithm.iterations}.update" and not self.cfg.algorithm.final_q_update:
             self.log.log(phase=phase, model="q", event="skipped", reason="final_q_update is off")

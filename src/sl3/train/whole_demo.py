@@ -16,6 +16,7 @@ from sl3.train.distributed import World, barrier
 from sl3.train.examples import PlanExample, SegmentExample
 from sl3.train.epoch_checkpoint import EpochCheckpoints
 from sl3.train.fit import FitSettings, fit
+from sl3.train.action_balance import executor_token_weights
 from sl3.train.likelihoods import controller_ll, executor_ll
 from sl3.train.seeding import phase_seed, seed_everything
 from sl3.train.setup import RunData
@@ -64,7 +65,8 @@ class WholeDemoTrainer:
                 [PlanExample(x.goal, x.descriptions) for x in dev_pool], self.settings(seed + 1, cfg.optim.controller_epochs),
                 "pi_C", self.log, self.world, phase, ck)
         log.info("[%s] %s: %d whole-demonstration examples", phase, pol.name, len(train))
-        fit(pol.executor, executor_ll(d.store), train, dev, self.settings(seed + 2, cfg.optim.max_epochs),
+        weights = executor_token_weights(pol.executor, [x.actions for x in train], cfg.optim.action_balance)
+        fit(pol.executor, executor_ll(d.store, weights), train, dev, self.settings(seed + 2, cfg.optim.max_epochs),
             "pi_E", self.log, self.world, phase, ck)
         if self.world.is_main:
             pol.save(self.run_dir)

@@ -215,8 +215,9 @@ class ExecutorModel(Saveable):
         descriptions: Sequence[str],
         actions: Sequence[Sequence[ActionSpec]],
         observations: Sequence[Any],
-    ) -> tuple[Tensor, Tensor]:
-        """Teacher-forced log-probabilities of every target token (actions' tokens then STOP) -> (B, T), mask."""
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """Teacher-forced log-probabilities of every target token (actions' tokens then STOP) -> (B, T), the
+        target ids (B, T) and the mask (B, T)."""
         if not (len(descriptions) == len(actions) == len(observations)):
             raise ValueError("descriptions, actions and observations differ in length")
         memory = self.encode_descriptions(descriptions)
@@ -224,14 +225,19 @@ class ExecutorModel(Saveable):
         obs_e = self._segments_obs(observations, [len(seg) for seg in actions], memory)
         logits, tgt, mask, _ = self.decode_windows(memory, windows, obs_e)
         lp = torch.log_softmax(logits, dim=-1).gather(-1, tgt[..., None]).squeeze(-1)
-        return lp.masked_fill(~mask, 0.0), mask
+        return lp.masked_fill(~mask, 0.0), tgt, mask
 
-    def log_likelihood(self, descriptions, actions, observations) -> Tensor:
-        """log pi_E(a_1..a_l, STOP | tau, o) per segment (paper eq. 1) -> (B,)."""
-        lp, _ = self.token_log_probs(descriptions, actions, observations)
+    def log_likelihood(self, descriptions, actions, observations, token_weights: Tensor | None = None) -> Tensor:
+        """log pi_E(a_1..a_l, STOP | tau, o) per segment (paper eq. 1) -> (B,).
+
+        ``token_weights`` (V,), by target id: each token's log-probability is scaled by its id's weight, a
+        class-balanced training objective (`sl3.train.action_balance`); None is eq. 1 itself."""
+        lp, tgt, _ = self.token_log_probs(descriptions, actions, observations)
+        if token_weights is not None:
+            lp = lp * token_weights.to(lp.device)[tgt]
         return lp.sum(-1)
 
     def loss(self, descriptions, actions, observations) -> Tensor:
         """Mean NLL per target token (action tokens and STOP) over the batch (scalar)."""
-        lp, mask = self.token_log_probs(descriptions, actions, observations)
+        lp, _, mask = self.token_log_probs(descriptions, actions, observations)
         return -lp.sum() / mask.sum().clamp(min=1)
