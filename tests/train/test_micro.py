@@ -174,11 +174,10 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
 @pytest.mark.parametrize("flags", [
     {"algorithm.policy": "seq2seq", "data.fraction": 1.0},
     {"algorithm.policy": "seq2seq2seq", "data.fraction": 1.0},
-    {"algorithm.no_latent": True},
+    # independent flags share a run: each micro run costs about a minute of the suite's 15
+    {"algorithm.no_latent": True, "optim.action_balance": 0.5},
     {"algorithm.gold_alignments": True},
-    {"model.pretrained": False},
-    {"algorithm.segment_count": "model_dp"},
-    # two flags a run: each micro run costs about a minute of the suite's 15
+    {"model.pretrained": False, "algorithm.segment_count": "model_dp"},
     {"algorithm.replayed_runs": True, "algorithm.segment_count": "model", "data.object_memory": True,
      "model.goal_attention": True},
     {"algorithm.nav_recovery": 1, "model.drop_features": "free_space,far_objects"},
