@@ -53,6 +53,7 @@ def test_counts_cover_every_action_token_and_one_stop_per_segment() -> None:
     assert counts[ex.codec.stop_id] == 4
     assert sum(counts.values()) == 4 * 5 + 4
     assert executor_token_weights(ex, segs, 0.0) is None
+    assert torch.equal(executor_token_weights(ex, [], 0.5), torch.ones(ex.codec.stop_id + 1))  # nothing to fit
 
 
 def test_weighted_log_likelihood_equals_the_token_by_token_sum() -> None:

@@ -49,4 +49,5 @@ def executor_token_weights(model: Any, segments: Iterable[Sequence[Any]], alpha:
     if alpha == 0.0:
         return None
     counts = target_token_counts(model, segments)
-    return balance_weights(counts, alpha, max(max(counts) + 1, model.codec.stop_id + 1))
+    # no segments (a phase with nothing to fit, which `fit` skips) gives all-ones weights, not an error
+    return balance_weights(counts, alpha, max(counts, default=model.codec.stop_id) + 1)

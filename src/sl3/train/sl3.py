@@ -28,6 +28,7 @@ from sl3.domain import Demonstration, Recoveries, ReplayedRuns
 from sl3.policies import Policy
 from sl3.segment.io import Segmentation, read_segmentations, write_segmentations
 from sl3.segment.metrics import segmentation_metrics
+from sl3.train.action_balance import executor_token_weights
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.distributed import World, barrier, shard, unshard
 from sl3.train.epoch_checkpoint import EpochCheckpoints
@@ -41,7 +42,6 @@ from sl3.train.examples import (
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
 from sl3.train.labelling import item_key, label_segments, per_demo, segment_items
-from sl3.train.action_balance import executor_token_weights
 from sl3.train.likelihoods import controller_ll, executor_ll, proposal_ll
 from sl3.train.precision import autocast
 from sl3.train.extra_examples import ExtraExamples

@@ -11,12 +11,12 @@ from typing import Any
 
 from sl3.domain import Demonstration
 from sl3.policies import Policy
+from sl3.train.action_balance import executor_token_weights
 from sl3.train.checkpoint import MetricsLog, RunState
 from sl3.train.distributed import World, barrier
 from sl3.train.examples import PlanExample, SegmentExample
 from sl3.train.epoch_checkpoint import EpochCheckpoints
 from sl3.train.fit import FitSettings, fit
-from sl3.train.action_balance import executor_token_weights
 from sl3.train.likelihoods import controller_ll, executor_ll
 from sl3.train.seeding import phase_seed, seed_everything
 from sl3.train.setup import RunData
