@@ -15,6 +15,18 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 OBS_DIM, STATE_DIM = 6, 4
 LANG = AlfredLanguage()  # the action language the models are tested with
 
+
+class MatchLanguage(AlfredLanguage):
+    """ALFRED's actions, with the goal match reading names onto the synthetic observations' few columns:
+    a fridge is column 0, an apple columns 1 and 2 (a word that may mean two classes)."""
+
+    def named_object_columns(self, text: str) -> tuple[int, ...]:
+        t = text.lower()
+        return (0,) * ("fridge" in t) + (1, 2) * ("apple" in t)
+
+
+MATCH_LANG = MatchLanguage()
+
 SPECS = [
     ActionSpec("MoveAhead"),
     ActionSpec("RotateLeft"),

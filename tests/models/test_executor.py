@@ -14,16 +14,18 @@ from sl3.models.backbones import build_tokenizer
 from sl3.models.config import BackboneConfig, ExecutorConfig
 from sl3.models.executor import Executor
 
-from .conftest import LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
+from .conftest import LANG, MATCH_LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
 
 DESCS = ["Go to the fridge", "pick up the apple and put it away"]
 
 
-def _executor(mode: str, kind: str, t5_dir, goal: bool = False) -> Executor:
+def _executor(mode: str, kind: str, t5_dir, goal: str = "") -> Executor:
+    """``goal``: "" (neither), "attention", "match" or "both" (goal attention, goal match)."""
     bb = BackboneConfig(kind=f"hf:{t5_dir}") if kind == "t5" else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
     torch.manual_seed(0)
-    cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM, goal_attention=goal)
-    return Executor(cfg, texts=DESCS, specs=SPECS, language=LANG).eval()
+    cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM,
+                         goal_attention=goal in ("attention", "both"), goal_match=goal in ("match", "both"))
+    return Executor(cfg, texts=DESCS, specs=SPECS, language=MATCH_LANG if cfg.goal_match else LANG).eval()
 
 
 def _at(obs, t):
@@ -32,9 +34,11 @@ def _at(obs, t):
     return f[t], m[t], s[t]
 
 
-# goal attention: the observation embeddings depend on the description, in the DP's batched scores as in acting
-WITH_GOAL = [(m, k, False) for m in ("compact", "text") for k in ("tiny", "t5")] + [
-    ("compact", "tiny", True), ("text", "t5", True)]
+# goal attention and goal match: the observation embeddings depend on the description, in the DP's batched
+# scores as in acting
+WITH_GOAL = [(m, k, "") for m in ("compact", "text") for k in ("tiny", "t5")] + [
+    ("compact", "tiny", "attention"), ("text", "t5", "attention"), ("compact", "tiny", "match"),
+    ("text", "t5", "both")]
 
 
 @pytest.mark.parametrize("mode,kind,goal", WITH_GOAL)
@@ -167,7 +171,7 @@ def test_compact_actions_round_trip(tmp_path):
     assert codec.step_tokens(ActionSpec("PickupObject", "NoSuchThing")) == (ActionVocab.UNK,)
 
 
-@pytest.mark.parametrize("goal", [False, True])
+@pytest.mark.parametrize("goal", ["", "attention", "both"])
 def test_batched_decoding_equals_one_segment_at_a_time(goal, t5_dir):
     ex = _executor("compact", "tiny", t5_dir, goal)  # text mode decodes one segment at a time anyway
     obs = [synthetic_obs(2 + i, 20 + i, k_max=3 + i) for i in range(3)]  # different lengths and object counts

@@ -91,3 +91,38 @@ def test_goal_attention_is_a_softmax_pool_of_the_objects_under_the_query():
     assert not torch.allclose(enc(feats, mask, state, queries[:1]), enc(feats, mask, state, queries[1:2]))
     with pytest.raises(ValueError, match="query"):
         enc(feats, mask, state)
+
+
+def test_goal_match_pools_the_rows_the_description_names():
+    torch.manual_seed(2)
+    enc = ObservationEncoder(obs_dim=9, state_dim=5, hidden=16, d_model=8, match=True)
+    nn.init.normal_(enc.out.weight)
+    feats, state = torch.randn(6, 7, 9), torch.randn(6, 5)
+    feats[..., :3] = (torch.rand(6, 7, 3) < 0.3).float()  # three one-hot-like class columns
+    mask = torch.rand(6, 7) < 0.6
+    mask[2] = False
+    queries = torch.zeros(3, 9)
+    queries[0, 0] = 1.0  # names class 0
+    queries[1, [1, 2]] = 1.0  # names a word meaning class 1 or 2
+    # queries[2]: names nothing
+    h = nn.functional.relu(enc.obj(feats)) * mask[..., None]
+    m = mask[..., None]
+    base = [h.sum(1) / m.sum(1).clamp(min=1),
+            torch.where(m.any(1), h.masked_fill(~m, float("-inf")).max(1).values, torch.zeros(6, 16))]
+    for j, q in enumerate(queries):
+        mean, mx, flag = torch.zeros(6, 16), torch.zeros(6, 16), torch.zeros(6, 1)
+        for n in range(6):
+            rows = [k for k in range(7) if mask[n, k] and any(feats[n, k, c] > 0.5 for c in torch.nonzero(q).flatten())]
+            if rows:
+                mean[n] = sum(h[n, k] for k in rows) / len(rows)
+                mx[n] = torch.stack([h[n, k] for k in rows]).max(0).values
+                flag[n] = 1.0
+        want = enc.out(torch.cat(base + [mean, mx, flag, enc.state(state)], dim=-1))
+        torch.testing.assert_close(enc(feats, mask, state, q[None]), want, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(enc.forward_queries(feats, mask, state, queries)[j], want, rtol=1e-5, atol=1e-5)
+        if j < 2:
+            assert flag.sum() > 0  # the draw lists a named object at some step
+    # a description naming nothing sees no object through the match
+    assert not torch.allclose(enc(feats, mask, state, queries[:1]), enc(feats, mask, state, queries[2:]))
+    with pytest.raises(ValueError, match="query"):
+        enc(feats, mask, state)

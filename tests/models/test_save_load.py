@@ -10,7 +10,7 @@ from sl3.models.controller import Controller
 from sl3.models.executor import Executor
 from sl3.models.proposal import Proposal
 
-from .conftest import LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
+from .conftest import LANG, MATCH_LANG, OBS_DIM, SPECS, STATE_DIM, random_actions, synthetic_obs
 
 TEXTS = ["Put a chilled apple on the table.", "Go to the fridge", "pick up the apple"]
 GOAL = TEXTS[0]
@@ -37,8 +37,8 @@ def _make(model: str, bb: BackboneConfig):
         return Proposal(ProposalConfig(backbone=bb), texts=TEXTS, specs=SPECS, language=LANG)
     mode = model.split("-")[1]
     cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM,
-                         goal_attention=model.endswith("-goal"))
-    return Executor(cfg, texts=TEXTS, specs=SPECS, language=LANG)
+                         goal_attention=model.endswith("-goal"), goal_match=model.endswith("-match"))
+    return Executor(cfg, texts=TEXTS, specs=SPECS, language=MATCH_LANG if cfg.goal_match else LANG)
 
 
 def _outputs(model) -> list[torch.Tensor]:
@@ -57,11 +57,11 @@ def _outputs(model) -> list[torch.Tensor]:
 
 @pytest.mark.parametrize("kind", ["tiny", "minilm", "t5"])
 @pytest.mark.parametrize("model", ["controller", "proposal", "executor-text", "executor-compact",
-                                   "executor-compact-goal"])
+                                   "executor-compact-goal", "executor-compact-match"])
 def test_round_trip(model, kind, t5_dir, tmp_path):
     m = _make(model, _kind(kind, t5_dir)).eval()
     m.save_pretrained(tmp_path / "m")
-    extra = {} if isinstance(m, Controller) else {"language": LANG}
+    extra = {} if isinstance(m, Controller) else {"language": MATCH_LANG if model.endswith("-match") else LANG}
     loaded = type(m).from_pretrained(tmp_path / "m", **extra)
     assert loaded.config == m.config
     _same_params(m, loaded)

@@ -179,7 +179,7 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"algorithm.gold_alignments": True},
     {"model.pretrained": False, "algorithm.segment_count": "model_dp"},
     {"algorithm.replayed_runs": True, "algorithm.segment_count": "model", "data.object_memory": True,
-     "model.goal_attention": True},
+     "model.goal_attention": True, "model.goal_match": True},
     {"algorithm.nav_recovery": 1, "model.drop_features": "free_space,far_objects"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
@@ -206,7 +206,7 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
         assert all(ObservationCache(run / f).meta.get("object_memory") for f in ("observations.npz",
                                                                                   "replayed_runs.npz"))
         ex = json.loads((run / "models" / "executor" / "config.json").read_text())
-        assert ex.get("config", ex)["goal_attention"] is True
+        assert ex.get("config", ex)["goal_attention"] is True and ex.get("config", ex)["goal_match"] is True
     if flags.get("model.drop_features"):
         ex = json.loads((run / "models" / "executor" / "config.json").read_text())
         ex = ex.get("config", ex)

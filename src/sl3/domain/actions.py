@@ -32,6 +32,10 @@ class ActionLanguage(Protocol):
       inverse and raises ValueError for anything else;
     - ``vocabulary_texts()``: action texts that together use every word the language can write, so that a
       word-level tokenizer built with them can write any action.
+
+    Optionally ``named_object_columns(text) -> tuple[int, ...]``: the columns of the domain's object rows
+    (`sl3.domain.ObservationSpec`) whose being set marks an object the text names; the executor's goal
+    match (`model.goal_match`) needs it and says so where a language lacks it.
     """
 
     navigation_actions: Sequence[str]

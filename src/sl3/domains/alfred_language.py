@@ -28,6 +28,19 @@ class AlfredLanguage:
         out += [self.text(ActionSpec("PickupObject", c)) for c in lang.OBJECT_CLASSES]
         return out
 
+    def named_object_columns(self, text: str) -> tuple[int, ...]:
+        """Object-row columns marking an object `text` names (the executor's goal match): the one-hot class
+        columns (sl3.sim.observation's rows start with them) of every class the text mentions, with the
+        classes a word may mean ("lamp": desk or floor lamp; sl3.alfred.skills.OBJECT_GROUPS)."""
+        from sl3.alfred.skills import mentioned_objects, object_alternatives, parse_skill
+
+        sk = parse_skill(text)
+        named = list(mentioned_objects(text))
+        if sk is not None and sk.object_class:
+            named.insert(0, sk.object_class)  # "go to the diningtable": the navigation parse's class
+        index = {c: i for i, c in enumerate(lang.OBJECT_CLASSES)}
+        return tuple(sorted({index[a] for c in named for a in object_alternatives(c) if a in index}))
+
     def __eq__(self, other: object) -> bool:
         return isinstance(other, AlfredLanguage)
 

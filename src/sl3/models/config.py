@@ -99,6 +99,8 @@ class ExecutorConfig:
     ablated: tuple[str, ...] = ()
     # attend over the observed objects with the description (sl3.models.executor.observation_encoder)
     goal_attention: bool = False
+    # pool the observed objects the description names (sl3.models.executor.observation_encoder)
+    goal_match: bool = False
 
     def __post_init__(self) -> None:
         # config.json holds them as lists: a loaded config equals the saved one

@@ -58,6 +58,8 @@ class ModelConfig:
     drop_features: str = ""
     # pi_E attends over the observed objects with the step's description (sl3.models.executor.observation_encoder)
     goal_attention: bool = False
+    # pi_E pools the observed objects the step's description names, by the domain's reading of its words
+    goal_match: bool = False
 
     @property
     def dropped(self) -> tuple[str, ...]:

@@ -123,7 +123,7 @@ def build_policy(data: RunData, policy_cls: type[Policy]) -> Policy:
                               max_description_len=m.max_description_len, max_steps=m.executor_max_steps,
                               zero_object_columns=ab.object_columns, zero_state_columns=ab.state_columns,
                               drop_rows_where=ab.drop_rows_where, ablated=m.dropped,
-                              goal_attention=m.goal_attention)
+                              goal_attention=m.goal_attention, goal_match=m.goal_match)
         texts = policy_cls().executor_texts(demos, data.annotated_ids)
         models["executor"] = Executor(ecfg, texts=texts if texts is not None else descs, specs=specs,
                                       language=language)

@@ -26,13 +26,17 @@ from torch import Tensor, nn
 
 @dataclass
 class Memory:
-    """Encoder output: hidden (B, S, d_model) and mask (B, S) bool (True = real position)."""
+    """Encoder output: hidden (B, S, d_model) and mask (B, S) bool (True = real position); ``named`` (B, F):
+    the executor's goal match, per description the object-row columns that mark an object it names (None
+    without goal match)."""
 
     hidden: Tensor
     mask: Tensor
+    named: Tensor | None = None
 
     def index_select(self, index: Tensor) -> Memory:
-        return Memory(self.hidden.index_select(0, index), self.mask.index_select(0, index))
+        named = self.named.index_select(0, index) if self.named is not None else None
+        return Memory(self.hidden.index_select(0, index), self.mask.index_select(0, index), named)
 
 
 class Backbone(nn.Module):

@@ -22,6 +22,7 @@ from torch import Tensor, nn
 
 from sl3.domain.actions import ActionLanguage, ActionSpec
 from sl3.domain.observations import Observations
+from sl3.errors import UsageError
 from sl3.models.actions import (
     STOP_TEXT,
     ActionCodec,
@@ -90,7 +91,11 @@ class ExecutorModel(Saveable):
             self.codec = TextActionCodec(tokenizer, language)
         self.obs_encoder = ObservationEncoder(config.obs_dim, config.state_dim, config.obs_hidden, d,
                                               tuple(config.zero_object_columns), tuple(config.zero_state_columns),
-                                              config.drop_rows_where, d if config.goal_attention else 0)
+                                              config.drop_rows_where, d if config.goal_attention else 0,
+                                              config.goal_match)
+        if self.obs_encoder.match and not hasattr(language, "named_object_columns"):
+            raise UsageError(f"goal match needs the domain's ActionLanguage to say which object-row columns a "
+                             f"description names (named_object_columns); {type(language).__name__} does not")
 
     @torch.no_grad()
     def _warm_start_actions(self, vocab: ActionVocab) -> None:
@@ -125,7 +130,23 @@ class ExecutorModel(Saveable):
         """Encoder memory of the descriptions tau: hidden (B, S, d_model), mask (B, S)."""
         rows = [self.tokenizer.encode_source(t, self.config.max_description_len) for t in descriptions]
         ids, mask = pad_batch(rows, self.tokenizer.pad_id, self.device)
-        return self.backbone.encode(ids, mask)
+        memory = self.backbone.encode(ids, mask)
+        if self.obs_encoder.match:
+            memory.named = self.named_columns(descriptions)
+        return memory
+
+    def named_columns(self, descriptions: Sequence[str]) -> Tensor:
+        """Goal match's column weights (B, F): 1 at the object-row columns that mark an object description b
+        names, by the domain's reading (`named_object_columns`); a description naming none has all zeros."""
+        out = torch.zeros((len(descriptions), self.config.obs_dim), device=self.device)
+        for b, text in enumerate(descriptions):
+            cols = list(self.language.named_object_columns(text))  # type: ignore[attr-defined]
+            if any(not 0 <= c < self.config.obs_dim for c in cols):
+                raise ValueError(f"{type(self.language).__name__}.named_object_columns({text!r}) = {cols}: "
+                                 f"outside the {self.config.obs_dim} object-row columns")
+            if cols:
+                out[b, cols] = 1.0
+        return out
 
     def embed_inputs(self, ids: Tensor) -> Tensor:
         """Decoder input embeddings of codec ids (B, T) -> (B, T, d_model)."""
@@ -136,12 +157,17 @@ class ExecutorModel(Saveable):
         return self.action_head(hidden) if self.config.action_mode == "compact" else self.backbone.lm_logits(hidden)
 
     def goal_queries(self, memory: Memory) -> Tensor | None:
-        """The goal attention's query per description: the mean of its encoder states (B, d_model); None
-        where the observation encoder has no goal attention (off, or no object inputs to attend over)."""
-        if not self.obs_encoder.query_dim:
-            return None
-        m = memory.mask.to(memory.hidden.dtype)[..., None]
-        return (memory.hidden * m).sum(1) / m.sum(1).clamp(min=1.0)
+        """The observation encoder's query per description (B, query_width): the goal attention's, the mean
+        of its encoder states (d_model), then the goal match's column weights (F, `memory.named`); None where
+        the encoder has neither (both off, or no object inputs)."""
+        parts = []
+        if self.obs_encoder.query_dim:
+            m = memory.mask.to(memory.hidden.dtype)[..., None]
+            parts.append((memory.hidden * m).sum(1) / m.sum(1).clamp(min=1.0))
+        if self.obs_encoder.match:
+            assert memory.named is not None, "goal match: the memory must come from encode_descriptions"
+            parts.append(memory.named.to(memory.hidden.dtype))
+        return torch.cat(parts, dim=-1) if parts else None
 
     def embed_observations(self, obs: Observations, queries: Tensor | None = None) -> Tensor:
         """(T, K, F), (T, K), (T, S) -> (T, d_model) (zeros when the config has no observation inputs);

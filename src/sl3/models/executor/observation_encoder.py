@@ -9,6 +9,12 @@ objects whose query is the step's description (the mean of its encoder states), 
 can pick the fridge's row, distance and bearing out of 40; the mean and max pools cannot tell which of the
 objects the step is about. ALFRED's seq2seq baseline (Shridhar et al. 2020) attends over the frame's
 features with its language state the same way.
+
+Goal match (`model.goal_match`, off by default): the pooled vector also gains the mean and max of the
+objects the description *names*, by the domain's reading of its words (`ActionLanguage.named_object_columns`:
+"go to the fridge" names every Fridge row, "the lamp" a desk or a floor lamp), and a flag that one is listed.
+It is goal attention with the weights fixed by the words instead of learned: at the quick scale the learned
+attention did not pick the step's object (teacher-forced turns stayed near chance, docs/evaluation.md).
 """
 
 from __future__ import annotations
@@ -21,6 +27,9 @@ class ObservationEncoder(nn.Module):
     """Per-object MLP (F -> h -> h), masked mean and masked max over the visible objects, a linear state
     projection (S -> h), and a linear map of the concatenation (3h) to d_model. With ``query_dim`` > 0
     (goal attention) also softmax_k(h_k . W q / sqrt(h)) h_k for a query q (query_dim,) per step: 4h.
+    With ``match`` (goal match) the query also ends with F column weights w: the rows k with
+    obs_feats[k] . w > 0.5 are the named objects, whose hiddens' mean and max and an any-named flag join
+    the concatenation (2h + 1 more).
 
     ``obs_dim`` = 0 or ``state_dim`` = 0 leaves that input out; with both 0 the encoder has no parameters
     and embeds every step as an empty vector. An ablation (``zero_object_columns``, ``zero_state_columns``,
@@ -30,7 +39,7 @@ class ObservationEncoder(nn.Module):
 
     def __init__(self, obs_dim: int, state_dim: int, hidden: int, d_model: int,
                  zero_object_columns: tuple[int, ...] = (), zero_state_columns: tuple[int, ...] = (),
-                 drop_rows_where: int | None = None, query_dim: int = 0):
+                 drop_rows_where: int | None = None, query_dim: int = 0, match: bool = False):
         super().__init__()
         self.obs_dim, self.state_dim = obs_dim, state_dim
         self.drop_rows_where = drop_rows_where
@@ -46,6 +55,9 @@ class ObservationEncoder(nn.Module):
         if self.query_dim:
             self.query = nn.Linear(query_dim, hidden)
             parts += hidden
+        self.match = bool(match and obs_dim)
+        if self.match:
+            parts += 2 * hidden + 1
         if state_dim:
             self.state = nn.Linear(state_dim, hidden)
             parts += hidden
@@ -58,22 +70,35 @@ class ObservationEncoder(nn.Module):
     def forward(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor, query: Tensor | None = None
                 ) -> Tensor:
         """obs_feats (N, K, F), obs_mask (N, K) bool, state_feats (N, S) -> (N, d_model), or (N, 0) when the
-        encoder has no inputs. A step with no visible object pools to zeros. ``query`` (N or 1, query_dim):
-        the goal attention's, required exactly when the encoder has one."""
+        encoder has no inputs. A step with no visible object pools to zeros. ``query`` (N or 1, query_width):
+        the goal attention's and the goal match's, required exactly when the encoder has either."""
         if self.out is None:
             return obs_feats.new_zeros((obs_feats.shape[0], 0))
-        if (query is None) != (self.query_dim == 0):
-            raise ValueError("a query is needed exactly when the encoder has goal attention")
+        if (query is None) != (self.query_width == 0):
+            raise ValueError("a query is needed exactly when the encoder has goal attention or goal match")
         pooled, h, m, state = self.encode(obs_feats, obs_mask, state_feats)
-        att = [self.attend(h, m, query)] if query is not None else []
-        return self.out(torch.cat(pooled + att + state, dim=-1))
+        goal = self.goal_parts(obs_feats, h, m, query) if query is not None else []
+        return self.out(torch.cat(pooled + goal + state, dim=-1))
+
+    @property
+    def query_width(self) -> int:
+        """Width of one step's query: the goal attention's query_dim, then F match weights (0: no query)."""
+        return self.query_dim + (self.obs_dim if self.match else 0)
+
+    def goal_parts(self, obs_feats: Tensor, h: Tensor, m: Tensor, query: Tensor) -> list[Tensor]:
+        """The query's parts of the concatenation: [goal attention (N, hid)] + [named mean, named max
+        (N, hid) each, any-named flag (N, 1)]; ``query`` (N or 1, query_width)."""
+        out = [self.attend(h, m, query[:, : self.query_dim])] if self.query_dim else []
+        if self.match:
+            out += self.named_pool(obs_feats, h, m, query[:, self.query_dim :])
+        return out
 
     def forward_queries(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor, queries: Tensor) -> Tensor:
-        """The N steps under each of M goal-attention queries (M, query_dim) -> (M, N, d_model), the objects
+        """The N steps under each of M queries (M, query_width) -> (M, N, d_model), the objects
         encoded once (the DP scores one demonstration's steps under all its descriptions)."""
-        assert self.out is not None and self.query_dim
+        assert self.out is not None and self.query_width
         pooled, h, m, state = self.encode(obs_feats, obs_mask, state_feats)
-        return torch.stack([self.out(torch.cat(pooled + [self.attend(h, m, q[None])] + state, dim=-1))
+        return torch.stack([self.out(torch.cat(pooled + self.goal_parts(obs_feats, h, m, q[None]) + state, dim=-1))
                             for q in queries])
 
     def encode(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor
@@ -111,6 +136,20 @@ class ObservationEncoder(nn.Module):
         # a step with no object has all scores -inf: softmax gives NaN there, which is zeroed
         w = torch.softmax(score.masked_fill(~m, float("-inf")), dim=-1).nan_to_num(0.0)  # (N, K)
         return torch.einsum("nk,nkh->nh", w, h)
+
+    def named_pool(self, obs_feats: Tensor, h: Tensor, m: Tensor, weights: Tensor) -> list[Tensor]:
+        """Goal match: obs_feats (N, K, F), object hiddens h (N, K, hid), mask m (N, K), column weights
+        (N or 1, F) -> [mean (N, hid), max (N, hid), flag (N, 1)] over the rows the weights mark; zeros and
+        flag 0 for a step that lists none of them."""
+        named = m & (torch.einsum("nkf,nf->nk", obs_feats.float(), weights.float().expand(h.shape[0], -1)) > 0.5)
+        count = named.sum(1, keepdim=True)
+        mean = (h * named[..., None]).sum(1) / count.clamp(min=1)
+        if h.shape[1]:
+            mx = h.masked_fill(~named[..., None], float("-inf")).max(1).values
+            mx = torch.where(count > 0, mx, torch.zeros_like(mx))
+        else:
+            mx = h.new_zeros(mean.shape)
+        return [mean, mx, (count > 0).to(h.dtype)]
 
     def ablate(self, obs_feats: Tensor, obs_mask: Tensor, state_feats: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """The inputs with the ablation applied: (N, K, F), (N, K), (N, S) as given."""
