@@ -6,10 +6,21 @@ import dataclasses
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sl3.alfred.data import load_split
 from sl3.domains.alfred_language import AlfredLanguage
-from sl3.segment.hmm import PAPER, ActionKinds, HMMConfig, HMMSegmenter, encode, merge_short, symbol_table
+from sl3.segment.hmm import (
+    PAPER,
+    ActionKinds,
+    HMMConfig,
+    HMMSegmenter,
+    choose_restart,
+    encode,
+    merge_short,
+    symbol_table,
+)
 from sl3.segment.metrics import boundaries_from_ids, segmentation_metrics
 
 KINDS = ActionKinds.of(AlfredLanguage())
@@ -65,3 +76,41 @@ def test_any_domain_kinds_cut_where_kind_changes() -> None:
     assert got == want
     with pytest.raises(ValueError, match="both navigation and interaction"):
         ActionKinds(navigation=("Left",), interaction=("Left",))
+
+
+@given(st.lists(st.tuples(st.floats(-1e5, 0), st.one_of(st.none(), st.floats(0, 1))), min_size=1, max_size=6),
+       st.floats(0, 0.5))
+def test_choose_restart_is_the_most_likely_of_those_near_the_best_agreement(fits, tol) -> None:
+    lls, agree = [f[0] for f in fits], [f[1] for f in fits]
+    if any(a is not None for a in agree):
+        agree = [a if a is not None else 0.0 for a in agree]  # fit gives every restart an agreement or none
+    got = choose_restart(lls, agree, tol)
+    if all(a is None for a in agree):
+        ok = list(range(len(fits)))
+    else:
+        ok = [i for i in range(len(fits)) if agree[i] >= max(agree) - tol]
+    assert got in ok
+    assert all(lls[got] > lls[i] or (lls[got] == lls[i] and got <= i) for i in ok)
+
+
+def test_the_annotated_counts_choose_among_the_restarts(subset) -> None:
+    seqs, gold = subset
+    annotated = [(s, len(g) + 1) for s, g in zip(seqs[:60], gold[:60])]
+    cfg = dataclasses.replace(HMMConfig(), n_init=3, n_iter=10, seed=2)
+    seg = HMMSegmenter(cfg, kinds=KINDS).fit(seqs, annotated)
+    # each restart's record, recomputed by refitting that seed alone
+    for r in seg.restarts:
+        one = HMMSegmenter(dataclasses.replace(cfg, n_init=1, seed=r["seed"]), kinds=KINDS).fit(seqs)
+        cuts = one.segment_many([a for a, _ in annotated])
+        assert r["count_agreement"] == pytest.approx(sum(len(b) + 1 == k for b, (_, k) in zip(cuts, annotated)) / 60)
+        assert r["log_likelihood"] == pytest.approx(one.log_likelihood, abs=0.1)
+    kept = [i for i, r in enumerate(seg.restarts) if r["kept"]]
+    assert kept == [choose_restart([r["log_likelihood"] for r in seg.restarts],
+                                   [r["count_agreement"] for r in seg.restarts], cfg.count_tolerance)]
+    assert seg.segment_many(seqs) == HMMSegmenter(dataclasses.replace(cfg, n_init=1, seed=2 + kept[0]),
+                                                  kinds=KINDS).fit(seqs).segment_many(seqs)
+    # without annotated demos, the paper's rule: the most likely restart
+    plain = HMMSegmenter(cfg, kinds=KINDS).fit(seqs)
+    lls = [r["log_likelihood"] for r in plain.restarts]
+    assert [r["kept"] for r in plain.restarts] == [i == lls.index(max(lls)) for i in range(3)]
+    assert all(r["count_agreement"] is None for r in plain.restarts)

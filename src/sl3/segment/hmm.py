@@ -22,6 +22,10 @@ leg (dozens of segments per demo where the truth has about 7). The choices below
   changes (state changes inside a navigation leg are not boundaries), plus every change of state inside
   interaction stretches when `split_interactions` is set (e.g. "put the knife" | "pick up the apple").
 - min_segment: segments shorter than this many actions are merged into the previous segment.
+- restarts (n_init, count_tolerance): Baum-Welch runs from n_init seeds; the paper's HMM would keep the
+  most likely. With annotated demos (K descriptions each, no alignment) the most likely is kept only among
+  the restarts that cut about as many of them into exactly K segments as the best restart does: one restart
+  in five on the quick preset is the most likely and degenerate (`choose_restart`, docs/segmentation.md).
 
 The default (5 states, 3 of them interaction states, kind rule with interaction splits) was chosen
 among the configurations of docs/segmentation.md by accuracy on ALFRED train (never valid_seen).
@@ -83,6 +87,10 @@ class HMMConfig:
     split_interactions: bool = True
     min_segment: int = 1
     n_init: int = 3  # Baum-Welch restarts (seeds seed..seed+n_init-1); the highest log-likelihood fit is kept
+    # ... among the restarts that agree with the annotated demos' description counts (`HMMSegmenter.fit`): a
+    # restart whose share of annotated demos cut into exactly K segments is more than this below the best
+    # restart's is not kept, however likely
+    count_tolerance: float = 0.1
     n_iter: int = 30
     tol: float = 1.0  # stop when the total log-likelihood (over ~300k actions on train) gains < 1 nat
     seed: int = 0
@@ -131,8 +139,20 @@ class HMMSegmenter:
     model: object | None = None
     state_kind: np.ndarray | None = None  # (n_states,) bool: True where a state is an INTERACT state
     log_likelihood: float | None = None  # of the fitted sequences under the kept model
+    # per restart: seed, log-likelihood, share of annotated demos cut into their K segments (None without
+    # annotated demos), whether it was kept
+    restarts: list[dict] = field(default_factory=list)
 
-    def fit(self, sequences: Iterable[Sequence[str]]) -> HMMSegmenter:
+    def fit(self, sequences: Iterable[Sequence[str]],
+            annotated: Sequence[tuple[Sequence[str], int]] = ()) -> HMMSegmenter:
+        """Baum-Welch on `sequences` (action names), ``n_init`` restarts. ``annotated``: (actions, K) of demos
+        that come with K descriptions. Without them the restart of highest likelihood is kept (the paper's
+        unsupervised HMM); with them, the most likely of the restarts whose free segmentation cuts about as
+        many annotated demos into exactly K segments as the best restart does (within ``count_tolerance``).
+        Why: on the quick preset one restart in five reaches the highest likelihood with a degenerate state
+        split that segments unannotated train demos at 73-76% instead of 90-93%, and it cuts only 40-54% of
+        the annotated demos into their K segments instead of 80%; likelihood alone keeps it
+        (docs/segmentation.md)."""
         c = self.config
         seqs = [encode(s, c.symbols, self.kinds) for s in sequences if len(s)]
         if not seqs:
@@ -142,15 +162,21 @@ class HMMSegmenter:
         lengths = [len(s) for s in seqs]
         # hmmlearn logs a warning per non-monotone EM step (MAP priors make that expected); keep stderr clean.
         logging.getLogger("hmmlearn").setLevel(logging.ERROR)
-        best, best_ll = None, -np.inf
+        fits = []
         for restart in range(max(1, c.n_init)):
             model = self._new_model(n_symbols, c.seed + restart)
             model.fit(X, lengths)
-            ll = model.score(X, lengths)
-            if ll > best_ll:  # restarts are ranked by likelihood only: no gold data
-                best, best_ll = model, ll
-        model = best
-        self.log_likelihood = float(best_ll)
+            self.model, self.state_kind = model, self._state_kinds(model.emissionprob_)
+            agree = None
+            if annotated:
+                cuts = self.segment_many([a for a, _ in annotated])
+                agree = float(np.mean([len(b) + 1 == k for b, (_, k) in zip(cuts, annotated)]))
+            fits.append((model, float(model.score(X, lengths)), agree))
+        kept = choose_restart([f[1] for f in fits], [f[2] for f in fits], c.count_tolerance)
+        model, ll, _ = fits[kept]
+        self.restarts = [{"seed": c.seed + i, "log_likelihood": round(f[1], 1), "count_agreement": f[2],
+                          "kept": i == kept} for i, f in enumerate(fits)]
+        self.log_likelihood = ll
         self.model = model
         self.state_kind = self._state_kinds(model.emissionprob_)
         return self
@@ -248,6 +274,17 @@ class HMMSegmenter:
 
     def segment(self, actions: Sequence[str]) -> list[int]:
         return self.segment_many([actions])[0]
+
+
+def choose_restart(log_likelihoods: Sequence[float], agreements: Sequence[float | None], tolerance: float) -> int:
+    """Index of the restart `HMMSegmenter.fit` keeps: the highest log-likelihood among the restarts whose
+    agreement (share of annotated demos cut into their K segments) is at least the best agreement minus
+    `tolerance`; among all restarts where no agreement is known (None: no annotated demos). No gold data
+    either way: the description counts are the annotated demos' own supervision."""
+    known = [a for a in agreements if a is not None]
+    best = max(known) if known else None
+    eligible = [i for i, a in enumerate(agreements) if best is None or (a is not None and a >= best - tolerance)]
+    return max(eligible, key=lambda i: (log_likelihoods[i], -i))
 
 
 def merge_short(boundaries: Sequence[int], n: int, min_len: int) -> list[int]:

@@ -60,7 +60,10 @@ def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str)
     seen: dict[str, list[str]] = {}
     for d in data.train_demos:
         seen.setdefault(d.episode_id, [a.action for a in d.actions])
-    segmenter = HMMSegmenter(hcfg, kinds=ActionKinds.of(data.domain.language)).fit(list(seen.values()))
+    # the annotated demos' description counts choose among the Baum-Welch restarts (HMMSegmenter.fit)
+    counts = [([a.action for a in d.actions], len(d.descriptions)) for d in data.train_demos
+              if d.demo_id in data.annotated_ids]
+    segmenter = HMMSegmenter(hcfg, kinds=ActionKinds.of(data.domain.language)).fit(list(seen.values()), counts)
     free = segmenter.segment_many([[a.action for a in d.actions] for d in demos])
     out: dict[str, Segmentation] = {}
     adjusted = 0
@@ -73,5 +76,6 @@ def first_segmentation(data: RunData, world: World, log: MetricsLog, phase: str)
             out[d.demo_id] = Segmentation(d.demo_id, n, tuple(bb), tuple(d.descriptions), "hmm")
         else:
             out[d.demo_id] = Segmentation(d.demo_id, n, tuple(b), None, "hmm")
-    log.log(phase=phase, event="hmm", config=hcfg.to_json(), demos=len(demos), annotated_adjusted=adjusted)
+    log.log(phase=phase, event="hmm", config=hcfg.to_json(), demos=len(demos), annotated_adjusted=adjusted,
+            restarts=segmenter.restarts)
     return out
