@@ -50,3 +50,35 @@ def test_reproduce_stops_on_a_damaged_run(tiny_run: Path, tmp_path: Path) -> Non
     assert rc == 2 and "state.json" in err
     assert_clean(rc, err, argv, only_line=True)
     assert snapshot(out) == before
+
+
+def test_a_cached_evaluation_is_reused_only_for_the_models_it_was_made_from(tiny_run: Path, tmp_path: Path,
+                                                                          monkeypatch) -> None:
+    import os
+
+    import sl3.evaluate.runner as runner
+    from sl3.evaluate.report import evaluate_variant
+
+    calls: list[tuple] = []
+
+    def fake(run_dir, split, data, limit, sections):  # noqa: ANN001, ANN202 - stands in for evaluate_run
+        calls.append((limit, tuple(sections)))
+        return {**RESULT, "trajectories": limit}
+
+    monkeypatch.setattr(runner, "evaluate_run", fake)
+    out, run = tmp_path / "out", copy_run(tiny_run, tmp_path / "out" / "runs" / "sl3-10")
+    args = (run, out, "sl3-10", "valid_seen", None)
+    evaluate_variant(*args, 8, ("offline",))
+    evaluate_variant(*args, 8, ("offline",))  # the same models and settings: reused
+    assert len(calls) == 1
+    evaluate_variant(*args, 4, ("offline",))  # another limit
+    evaluate_variant(*args, 4, ("offline", "plan"))  # a section it was not made with
+    evaluate_variant(*args, 4, ("plan",))  # fewer sections than it has: reused
+    assert calls[1:] == [(4, ("offline",)), (4, ("offline", "plan"))]
+    model = next(p for p in (run / "models").rglob("*.safetensors"))
+    st = model.stat()
+    os.utime(model, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))  # the run trained again
+    evaluate_variant(*args, 4, ("plan",))
+    assert len(calls) == 4
+    # what the cache says it was made with is what the damaged-result check holds it to
+    assert drop_damaged_results(out, "valid_seen") == []

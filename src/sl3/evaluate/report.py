@@ -110,10 +110,22 @@ def evaluate_variant(run_dir: Path, out: Path, key: str, split: str, data: str |
                      sections: tuple[str, ...]) -> dict[str, Any]:
     from sl3.evaluate.runner import evaluate_run
 
+    from sl3.evaluate.report_inputs import made_sections
+    from sl3.train.run_files import models_fingerprint
+
     path = out / "eval" / f"{key}.json"
+    made_of = {"models": models_fingerprint(run_dir), "limit": limit}
     if path.exists():
-        return json.loads(path.read_text())
+        res = json.loads(path.read_text())
+        had = res.get("made_of") if isinstance(res.get("made_of"), dict) else {}
+        if {k: had.get(k) for k in made_of} == made_of and set(sections) <= set(made_sections(res) or ()):
+            return res
+        # a run trained again (or a cache from before fingerprints, another --limit, fewer sections) is never
+        # reused: the experiments once reported a retrained run's figures from its predecessor's cache
+        log.info("%s: not an evaluation of the models %s holds now with these settings; evaluating again",
+                 path, run_dir)
     res = evaluate_run(run_dir, split, data, limit, sections)
+    res["made_of"] = {**made_of, "sections": list(sections)}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(res, indent=1))
     return res

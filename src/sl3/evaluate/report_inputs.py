@@ -42,13 +42,26 @@ def eval_result_problem(res: Any, split: str, sections: Sequence[str] = SECTIONS
     return None
 
 
+def made_sections(res: Any) -> list[str] | None:
+    """The sections a cached result says it was made with (`evaluate_variant`'s "made_of"), or None where
+    it does not say (or says something that is not a list of section names)."""
+    made = res.get("made_of") if isinstance(res, dict) else None
+    sections = made.get("sections") if isinstance(made, dict) else None
+    if isinstance(sections, list) and sections and all(isinstance(x, str) for x in sections):
+        return sections
+    return None
+
+
 def drop_damaged_results(out: Path, split: str) -> list[str]:
     """Remove every OUT/eval/*.json that is not a whole evaluation of `split`; returns what was wrong."""
     dropped = []
     for path in sorted((Path(out) / "eval").glob("*.json")):
         try:
-            problem = eval_result_problem(json.loads(path.read_text(encoding="utf-8")), split,
-                                          ("offline",) if path.stem.startswith("sup-") else SECTIONS)
+            res = json.loads(path.read_text(encoding="utf-8"))
+            # a result names the sections it was made with; older ones: the experiments' are offline only
+            made = made_sections(res)
+            wanted = made if made is not None else ("offline",) if path.stem.startswith("sup-") else SECTIONS
+            problem = eval_result_problem(res, split, wanted)
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             problem = f"not valid JSON ({type(exc).__name__})"
         if problem:

@@ -15,6 +15,7 @@ It writes nothing, so a command that fails on a damaged run leaves the run as it
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -168,3 +169,12 @@ def is_finished(run_dir: Path, cfg: TrainConfig, state: RunState) -> bool:
     return bool(state.done) and state.done[-1] == _last_phase(cfg) and all(
         (Path(run_dir) / "models" / n).is_dir() for n in names
     )
+
+
+def models_fingerprint(run_dir: Path) -> str:
+    """Which trained models a run directory holds now: size and modification time of every file under
+    models/ (a cached evaluation of the run is stale once they change: the run was trained again)."""
+    root = Path(run_dir) / "models"
+    parts = [f"{p.relative_to(root)}:{p.stat().st_size}:{p.stat().st_mtime_ns}"
+             for p in sorted(root.rglob("*")) if p.is_file()]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
