@@ -25,7 +25,7 @@ leg (dozens of segments per demo where the truth has about 7). The choices below
 - restarts (n_init, count_tolerance): Baum-Welch runs from n_init seeds; the paper's HMM would keep the
   most likely. With annotated demos (K descriptions each, no alignment) the most likely is kept only among
   the restarts that cut about as many of them into exactly K segments as the best restart does: one restart
-  in five on the quick preset is the most likely and degenerate (`choose_restart`, docs/segmentation.md).
+  of seeds 0-5 (seed 3) on the quick preset's train sets is the most likely and degenerate (`choose_restart`, docs/segmentation.md).
 
 The default (5 states, 3 of them interaction states, kind rule with interaction splits) was chosen
 among the configurations of docs/segmentation.md by accuracy on ALFRED train (never valid_seen).
@@ -149,7 +149,7 @@ class HMMSegmenter:
         that come with K descriptions. Without them the restart of highest likelihood is kept (the paper's
         unsupervised HMM); with them, the most likely of the restarts whose free segmentation cuts about as
         many annotated demos into exactly K segments as the best restart does (within ``count_tolerance``).
-        Why: on the quick preset one restart in five reaches the highest likelihood with a degenerate state
+        Why: on the quick preset's train sets one of restart seeds 0-5 (seed 3) reaches the highest likelihood with a degenerate state
         split that segments unannotated train demos at 73-76% instead of 90-93%, and it cuts only 40-54% of
         the annotated demos into their K segments instead of 80%; likelihood alone keeps it
         (docs/segmentation.md)."""
@@ -171,14 +171,11 @@ class HMMSegmenter:
             if annotated:
                 cuts = self.segment_many([a for a, _ in annotated])
                 agree = float(np.mean([len(b) + 1 == k for b, (_, k) in zip(cuts, annotated)]))
-            fits.append((model, float(model.score(X, lengths)), agree))
-        kept = choose_restart([f[1] for f in fits], [f[2] for f in fits], c.count_tolerance)
-        model, ll, _ = fits[kept]
-        self.restarts = [{"seed": c.seed + i, "log_likelihood": round(f[1], 1), "count_agreement": f[2],
+            fits.append((model, self.state_kind, float(model.score(X, lengths)), agree))
+        kept = choose_restart([f[2] for f in fits], [f[3] for f in fits], c.count_tolerance)
+        self.model, self.state_kind, self.log_likelihood, _ = fits[kept]
+        self.restarts = [{"seed": c.seed + i, "log_likelihood": round(f[2], 1), "count_agreement": f[3],
                           "kept": i == kept} for i, f in enumerate(fits)]
-        self.log_likelihood = ll
-        self.model = model
-        self.state_kind = self._state_kinds(model.emissionprob_)
         return self
 
     def _new_model(self, n_symbols: int, seed: int):  # noqa: ANN202 - hmmlearn CategoricalHMM
