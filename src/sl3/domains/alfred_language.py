@@ -3,8 +3,13 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from sl3.alfred import language as lang
+from sl3.alfred.skills import mentioned_objects, object_alternatives, parse_skill
 from sl3.domain.actions import ActionSpec
+
+_CLASS_COLUMN = {c: i for i, c in enumerate(lang.OBJECT_CLASSES)}
 
 
 class AlfredLanguage:
@@ -32,17 +37,21 @@ class AlfredLanguage:
         """Object-row columns marking an object `text` names (the executor's goal match): the one-hot class
         columns (sl3.sim.observation's rows start with them) of every class the text mentions, with the
         classes a word may mean ("lamp": desk or floor lamp; sl3.alfred.skills.OBJECT_GROUPS)."""
-        from sl3.alfred.skills import mentioned_objects, object_alternatives, parse_skill
-
-        sk = parse_skill(text)
-        named = list(mentioned_objects(text))
-        if sk is not None and sk.object_class:
-            named.insert(0, sk.object_class)  # "go to the diningtable": the navigation parse's class
-        index = {c: i for i, c in enumerate(lang.OBJECT_CLASSES)}
-        return tuple(sorted({index[a] for c in named for a in object_alternatives(c) if a in index}))
+        return _named_columns(text)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, AlfredLanguage)
 
     def __hash__(self) -> int:
         return hash(AlfredLanguage)
+
+
+# Cached because the executor asks for every description of every batch, and a corpus repeats its step
+# texts many times; the reading is a pure function of the text.
+@lru_cache(maxsize=65536)
+def _named_columns(text: str) -> tuple[int, ...]:
+    sk = parse_skill(text)
+    named = mentioned_objects(text)
+    if sk is not None and sk.object_class:
+        named.insert(0, sk.object_class)  # "go to the diningtable": the navigation parse's class
+    return tuple(sorted({_CLASS_COLUMN[a] for c in named for a in object_alternatives(c) if a in _CLASS_COLUMN}))

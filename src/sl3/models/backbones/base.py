@@ -26,17 +26,15 @@ from torch import Tensor, nn
 
 @dataclass
 class Memory:
-    """Encoder output: hidden (B, S, d_model) and mask (B, S) bool (True = real position); ``named`` (B, F):
-    the executor's goal match, per description the object-row columns that mark an object it names (None
-    without goal match)."""
+    """Encoder output: hidden (B, S, d_model) and mask (B, S) bool (True = real position). Models that keep
+    more per source sequence subclass it and override ``index_select``."""
 
     hidden: Tensor
     mask: Tensor
-    named: Tensor | None = None
 
     def index_select(self, index: Tensor) -> Memory:
-        named = self.named.index_select(0, index) if self.named is not None else None
-        return Memory(self.hidden.index_select(0, index), self.mask.index_select(0, index), named)
+        """The rows ``index`` (N,) of the batch: hidden (N, S, d_model), mask (N, S)."""
+        return Memory(self.hidden.index_select(0, index), self.mask.index_select(0, index))
 
 
 class Backbone(nn.Module):

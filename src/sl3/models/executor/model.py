@@ -14,6 +14,7 @@ A segment of l actions uses l + 1 observations; when only l are given the last o
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,19 @@ from sl3.models.seq2seq import pad_batch
 from sl3.models.tokenizer import TextTokenizer
 
 StepTokens = tuple[int, ...]
+
+
+@dataclass
+class DescriptionMemory(Memory):
+    """The descriptions' encoder memory (hidden (B, S, d_model), mask (B, S)) with goal match's column
+    weights ``named`` (B, F): per description, 1 at the object-row columns that mark an object it names.
+    Kept here, not on the backbone's Memory, because only the executor's observation encoder reads it."""
+
+    named: Tensor | None = None
+
+    def index_select(self, index: Tensor) -> DescriptionMemory:
+        named = self.named.index_select(0, index) if self.named is not None else None
+        return DescriptionMemory(self.hidden.index_select(0, index), self.mask.index_select(0, index), named)
 
 
 class ExecutorModel(Saveable):
@@ -126,14 +140,14 @@ class ExecutorModel(Saveable):
 
     # ------------------------------------------------------------------ pieces
 
-    def encode_descriptions(self, descriptions: Sequence[str]) -> Memory:
-        """Encoder memory of the descriptions tau: hidden (B, S, d_model), mask (B, S)."""
+    def encode_descriptions(self, descriptions: Sequence[str]) -> DescriptionMemory:
+        """Encoder memory of the descriptions tau: hidden (B, S, d_model), mask (B, S), and goal match's
+        column weights (B, F) when the encoder has goal match."""
         rows = [self.tokenizer.encode_source(t, self.config.max_description_len) for t in descriptions]
         ids, mask = pad_batch(rows, self.tokenizer.pad_id, self.device)
         memory = self.backbone.encode(ids, mask)
-        if self.obs_encoder.match:
-            memory.named = self.named_columns(descriptions)
-        return memory
+        named = self.named_columns(descriptions) if self.obs_encoder.match else None
+        return DescriptionMemory(memory.hidden, memory.mask, named)
 
     def named_columns(self, descriptions: Sequence[str]) -> Tensor:
         """Goal match's column weights (B, F): 1 at the object-row columns that mark an object description b
@@ -165,8 +179,9 @@ class ExecutorModel(Saveable):
             m = memory.mask.to(memory.hidden.dtype)[..., None]
             parts.append((memory.hidden * m).sum(1) / m.sum(1).clamp(min=1.0))
         if self.obs_encoder.match:
-            assert memory.named is not None, "goal match: the memory must come from encode_descriptions"
-            parts.append(memory.named.to(memory.hidden.dtype))
+            named = memory.named if isinstance(memory, DescriptionMemory) else None
+            assert named is not None, "goal match: the memory must come from encode_descriptions"
+            parts.append(named.to(memory.hidden.dtype))
         return torch.cat(parts, dim=-1) if parts else None
 
     def embed_observations(self, obs: Observations, queries: Tensor | None = None) -> Tensor:
