@@ -4,6 +4,9 @@ evaluation split), per expert action, split by whether the agent had seen the st
 began (`World.seen`, what the object memory lists). Beside it, a rule that reads only the target's true
 bearing and the free-space flag (rotate towards the target when it is more than 45 degrees off the heading or
 the cell ahead is blocked, else MoveAhead): how much of the expert's choice the target's direction explains.
+A second rule turns the same way towards the nearest instance of the step's class the agent knows of (in
+view, or seen earlier in the episode: what the object memory and goal match give pi_E), and has no answer
+where it knows of none: how much of the expert's choice the agent's own knowledge explains.
 
 usage: python benchmarks/goto_decisions.py --run RUN [--data DIR]
 """
@@ -14,9 +17,11 @@ import argparse
 from collections import Counter
 from typing import Any
 
+import numpy as np
 import torch
 
 from sl3.alfred.paths import resolve_data_dir
+from sl3.alfred.skills import object_alternatives, parse_skill
 from sl3.domain.registry import make as make_domain
 from sl3.evaluate.runner import load_agent
 from sl3.sim import observation as ob
@@ -32,6 +37,20 @@ def bearing_rule(world: Any, target: Any) -> str:
     if abs(b) <= 45 and ob.free_space(world)[0] > 0.5:
         return "MoveAhead"
     return "RotateRight" if b > 0 else "RotateLeft"
+
+
+def nearest_known(world: Any, classes: tuple[str, ...]) -> Any:
+    """The nearest object of `classes` the agent sees now or has seen (`World.seen`), or None."""
+    v = world.view()
+    known = [i for i in set(world.seen) | set(np.flatnonzero(v.visible).tolist())
+             if world.objects[i].cls in classes and not world.hidden(world.objects[i])]
+    return world.objects[min(known, key=lambda i: float(v.dist[i]))] if known else None
+
+
+def step_classes(description: str) -> tuple[str, ...]:
+    """The classes a "Go to" step names (its navigation parse, with the classes the word may mean)."""
+    sk = parse_skill(description)
+    return object_alternatives(sk.object_class) if sk is not None and sk.object_class else ()
 
 
 def measure(run: str, data: str) -> Counter[str]:
@@ -68,6 +87,11 @@ def measure(run: str, data: str) -> Counter[str]:
                     c[f"model {key}"] += ok
                 if i < len(acts) and target is not None and name in NAV[:3]:
                     c[f"rule {tag}: {name}"] += bearing_rule(w, target) == name
+                    near = nearest_known(w, step_classes(d.descriptions[k]))
+                    c[f"known n {tag}: {name}"] += near is not None
+                    if near is not None:
+                        c[f"known {tag}: {name}"] += bearing_rule(w, near) == name
+                        c[f"known true {tag}: {name}"] += near.idx == target.idx
                 if i < len(acts):
                     w.apply(to_act(d.trajectory.low_actions[cuts[k] + i]))
     return c
@@ -80,11 +104,15 @@ def main() -> None:
     args = ap.parse_args()
     with torch.no_grad():
         c = measure(args.run, str(resolve_data_dir(args.data)))
-    print(f"{'expert action':28s} {'n':>6s} {'pi_E':>7s} {'bearing rule':>13s}")
+    print(f"{'expert action':28s} {'n':>6s} {'pi_E':>7s} {'bearing rule':>13s} {'known':>7s} "
+          f"{'nearest-known rule':>19s} {'is the target':>14s}")
     for key in sorted(k[2:] for k in c if k.startswith("n ")):
         n = c[f"n {key}"]
         rule = f"{100 * c[f'rule {key}'] / n:12.1f}%" if f"rule {key}" in c else f"{'':13s}"
-        print(f"{key:28s} {n:6d} {100 * c[f'model {key}'] / n:6.1f}% {rule}")
+        known = c[f"known n {key}"]
+        extra = (f" {100 * known / n:6.1f}% {100 * c[f'known {key}'] / known:18.1f}% "
+                 f"{100 * c[f'known true {key}'] / known:13.1f}%") if known else ""
+        print(f"{key:28s} {n:6d} {100 * c[f'model {key}'] / n:6.1f}% {rule}{extra}")
 
 
 if __name__ == "__main__":

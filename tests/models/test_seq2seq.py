@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from sl3.models.config import BackboneConfig, ControllerConfig, ProposalConfig
@@ -40,3 +41,20 @@ def test_controller_log_likelihood_sums_steps():
     n = [len(c.description_ids(d)) for d in plan]
     assert int(mask.sum()) == sum(n) + 1  # each step closed by <sep>, then <eos> ends the plan
     torch.testing.assert_close(ll[0], lp[0].sum())
+
+
+def test_proposal_source_says_what_the_agent_sees_exactly_when_its_config_reads_views():
+    bb = BackboneConfig(d_model=16, n_heads=2, d_ff=32)
+    plain = Proposal(ProposalConfig(backbone=bb), texts=["go to the fridge"], specs=SPECS, language=LANG)
+    seeing = Proposal(ProposalConfig(backbone=bb, view=True), texts=["go to the fridge"], specs=SPECS,
+                      language=LANG)
+    src = plain.source("chill an apple", SPECS[:2], None)
+    assert "sees:" not in src
+    assert seeing.source("chill an apple", SPECS[:2], None, "fridge, apple") == f"{src} sees: fridge, apple"
+    with pytest.raises(ValueError, match="view"):
+        plain.source("chill an apple", SPECS[:2], None, "fridge")
+    with pytest.raises(ValueError, match="view"):
+        seeing.propose(["chill an apple"], [SPECS[:2]], [None])
+    # the view's words are in the tiny vocabulary: nothing of it is read as unknown
+    ids = seeing.tokenizer.encode_source(seeing.source("go to the fridge", SPECS[:1], None, "nothing, fridge"), 64)
+    assert seeing.tokenizer.unk_id not in ids

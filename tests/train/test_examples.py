@@ -66,3 +66,27 @@ def test_the_union_of_sources_finds_each_key_in_order() -> None:
     assert float(u.demo("c").obs_feats[0, 0, 0]) == 4.0
     with pytest.raises(KeyError, match="'z'"):
         u.segment("z", 0, 1)
+
+
+class _DemoStore:
+    """Observations of one 9-action episode whose step t shows exactly kind t % 3 of a 3-kind spec."""
+
+    def demo(self, episode_id: str) -> Observations:
+        feats = torch.zeros(10, 2, 4)
+        for t in range(10):
+            feats[t, 0, t % 3] = 1.0
+        return Observations(feats, torch.tensor([[True, False]] * 10), torch.zeros(10, 0))
+
+
+def test_q_sees_the_view_after_each_segments_last_action() -> None:
+    from sl3.domain import ObservationSpec
+    from sl3.train.examples import proposal_examples, proposal_inputs, store_views
+
+    d = _demo(9)
+    s = Segmentation("d", 9, (3, 4, 6), ("s0", "s1", "s2", "s3"), "dp")  # ends at 3, 4, 6, 9
+    views = store_views(_DemoStore(), ObservationSpec(4, 0, row_words=("fridge", "sink", "apple"), distant_column=3))
+    assert [x[3] for x in proposal_inputs(d, s, views)] == ["fridge", "sink", "fridge", "fridge"]
+    assert [x[3] for x in proposal_inputs(d, s)] == [None] * 4
+    got = proposal_examples(d, s, views)
+    assert [(x.description, x.view, len(x.segment)) for x in got] == [
+        ("s0", "fridge", 3), ("s1", "sink", 1), ("s2", "fridge", 2), ("s3", "fridge", 3)]

@@ -44,7 +44,7 @@ class _Store:
 
 
 def test_rerank_takes_the_best_sum_of_q_and_pi_e():
-    chunk = [("g", tuple(SPECS[:1]), None, "e", 0), ("g", tuple(SPECS[1:2]), None, "e", 1)]
+    chunk = [("g", tuple(SPECS[:1]), None, "e", 0, None), ("g", tuple(SPECS[1:2]), None, "e", 1, None)]
     cands = [[("go to the fridge", -1.0), ("open the fridge", -3.0)],  # -11 vs -3: pi_E overturns q
              [("pick up the apple", -0.5), ("go to the fridge", -0.7)]]  # -10.5 vs -10.7: q's order kept
     assert _rerank(_Executor(), _Store(), chunk, cands) == ["open the fridge", "pick up the apple"]
@@ -52,8 +52,8 @@ def test_rerank_takes_the_best_sum_of_q_and_pi_e():
 
 def test_greedy_labelling_is_q_propose():
     q = _q()
-    items = [("put an apple away", tuple(SPECS[:2]), None, "e", 0), ("put an apple away", tuple(SPECS[2:3]),
-                                                                   tuple(SPECS[3:4]), "e", 2)]
+    items = [("put an apple away", tuple(SPECS[:2]), None, "e", 0, None),
+             ("put an apple away", tuple(SPECS[2:3]), tuple(SPECS[3:4]), "e", 2, None)]
     got = label_segments(q, items, batch=1, show=False)
     assert got == q.propose([i[0] for i in items], [list(i[1]) for i in items],
                             [None if i[2] is None else list(i[2]) for i in items])

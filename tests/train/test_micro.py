@@ -179,7 +179,7 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"algorithm.gold_alignments": True},
     {"model.pretrained": False, "algorithm.segment_count": "model_dp"},
     {"algorithm.replayed_runs": True, "algorithm.segment_count": "model", "data.object_memory": True,
-     "model.goal_attention": True, "model.goal_match": True},
+     "model.goal_attention": True, "model.goal_match": True, "model.q_view": True},
     {"algorithm.nav_recovery": 1, "model.drop_features": "free_space,far_objects"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
@@ -207,6 +207,12 @@ def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None
                                                                                   "replayed_runs.npz"))
         ex = json.loads((run / "models" / "executor" / "config.json").read_text())
         assert ex.get("config", ex)["goal_attention"] is True and ex.get("config", ex)["goal_match"] is True
+    if flags.get("model.q_view"):
+        q = json.loads((run / "models" / "proposal" / "config.json").read_text())
+        assert q.get("config", q)["view"] is True
+        quality = [r for r in read_metrics(run) if r.get("event") == "label_quality"]
+        assert [r["phase"] for r in quality] == ["it1.label", "it2.label"]
+        assert all(r["unannotated"]["segments"] > 0 for r in quality)
     if flags.get("model.drop_features"):
         ex = json.loads((run / "models" / "executor" / "config.json").read_text())
         ex = ex.get("config", ex)

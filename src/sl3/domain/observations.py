@@ -32,13 +32,37 @@ class FeatureAblation:
 class ObservationSpec:
     """Widths of a domain's observation tensors: F = ``obs_dim`` features per object row, S = ``state_dim``
     state features per step; ``names`` optionally names the features for people (docs, plots);
-    ``ablations``: (name, FeatureAblation) of the feature groups a user can leave out of a run."""
+    ``ablations``: (name, FeatureAblation) of the feature groups a user can leave out of a run.
+
+    ``row_words`` optionally names objects in words: row columns 0 .. len(row_words) - 1 are a one-hot of
+    the object's kind and ``row_words[j]`` is kind j in the domain's words; rows whose ``distant_column``
+    is set (> 0.5) are out of reach. `describe_view` reads them (what q may see, `model.q_view`)."""
 
     obs_dim: int
     state_dim: int
     object_feature_names: tuple[str, ...] = ()
     state_feature_names: tuple[str, ...] = ()
     ablations: tuple[tuple[str, FeatureAblation], ...] = ()
+    row_words: tuple[str, ...] = ()
+    distant_column: int | None = None
+
+    def describe_view(self, obs_feats: Tensor, obs_mask: Tensor, limit: int = 6) -> str:
+        """The objects within reach of one step, in words: obs_feats (K, F), obs_mask (K,) -> "counter top,
+        apple, knife" (row order, which is the domain's: nearest first; each kind once; at most `limit`);
+        "nothing" where no row within reach is named. ValueError where the domain names no rows."""
+        if not self.row_words:
+            raise ValueError("this domain's ObservationSpec has no row_words: its objects cannot be described")
+        c = len(self.row_words)
+        rows = obs_feats[obs_mask.bool()].float()
+        if self.distant_column is not None:
+            rows = rows[rows[:, self.distant_column] <= 0.5]
+        words: list[str] = []
+        for j in rows[:, :c].argmax(-1)[rows[:, :c].max(-1).values > 0.5].tolist():
+            if self.row_words[j] not in words:
+                words.append(self.row_words[j])
+            if len(words) == limit:
+                break
+        return ", ".join(words) or "nothing"
 
     def ablation(self, names: Sequence[str]) -> FeatureAblation:
         """The union of the named groups' ablations; an unknown name is a usage error listing the groups."""

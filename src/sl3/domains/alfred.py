@@ -18,7 +18,9 @@ import numpy as np
 import torch
 
 from sl3.alfred.data import load_split
+from sl3.alfred.constants import OBJECT_CLASSES
 from sl3.alfred.demos import Demonstration, build_demonstrations
+from sl3.alfred.language import class_words
 from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.records import Trajectory
 from sl3.domain import FeatureAblation, ObservationSpec, Observations, Recoveries, ReplayedRuns
@@ -125,7 +127,8 @@ def alfred_observation_spec() -> ObservationSpec:
                                None if rows is None else on.index(rows)))
         for name, (obj, state, rows) in ob.ABLATION_GROUPS.items())
     return ObservationSpec(obs_dim=_width(ob.OBJECT_FEATURES), state_dim=_width(ob.STATE_FEATURES),
-                           object_feature_names=on, state_feature_names=sn, ablations=ablations)
+                           object_feature_names=on, state_feature_names=sn, ablations=ablations,
+                           row_words=tuple(class_words(c) for c in OBJECT_CLASSES), distant_column=on.index("far"))
 
 
 class AlfredDomain:

@@ -65,9 +65,12 @@ class ControllerConfig(Seq2SeqConfig):
 
 @dataclass
 class ProposalConfig(Seq2SeqConfig):
-    """q(tau | a_seg(i), a_seg(i+1), g) (paper section 3, "Labeling")."""
+    """q(tau | a_seg(i), a_seg(i+1), g) (paper section 3, "Labeling"); with ``view``, also what the agent
+    sees where the segment ends (`sl3.domain.ObservationSpec.describe_view`; sl3's extension, off by
+    default)."""
 
     compress_repeats: bool = True
+    view: bool = False
 
 
 @dataclass

@@ -4,6 +4,11 @@ Labels a segment with a description from the goal, the segment's actions and the
 actions (the paper found observations or longer context did not help). Actions are written as templated
 text with runs compressed ('move ahead x3.'), in the domain's action language. Labeling takes the argmax
 (greedy or beam).
+
+With ``config.view`` (sl3's extension, `model.q_view`) the source also says what the agent sees where the
+segment ends, in words ("sees: counter top, apple"): a "go to" segment's actions say nothing of where it
+goes, and the next segment's ("pick up the apple") do not say on what the apple lies, while the expert ends
+its walk facing it. Each method then takes ``views``, one text per segment.
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ class Proposal(Seq2SeqModel):
         always holds every word of ``language`` (the domain's actions and their text form)."""
         if texts is not None:
             texts = list(texts) + [step_text(language, s) for s in specs] + vocabulary_step_texts(language)
+            if config.view:  # only then: the vocabulary of a q without views stays as it was
+                texts.append("sees: nothing, ")
         super().__init__(config, tokenizer=tokenizer, texts=texts, _saved_dir=_saved_dir)
         self.language = language
 
@@ -53,15 +60,22 @@ class Proposal(Seq2SeqModel):
     def template_texts(cls) -> list[str]:
         return ["goal: actions: next: none", " ".join(repeat_words())]
 
-    def source(self, goal: str, segment: Sequence[ActionSpec], next_segment: Sequence[ActionSpec] | None) -> str:
+    def source(self, goal: str, segment: Sequence[ActionSpec], next_segment: Sequence[ActionSpec] | None,
+               view: str | None = None) -> str:
+        """q's input text; ``view`` (what the agent sees where the segment ends) is required exactly when
+        the config reads it."""
+        if (view is None) == self.config.view:
+            raise ValueError("a view is required exactly when q's config has view=True")
         c, lang = self.config.compress_repeats, self.language
         nxt = actions_to_text(lang, next_segment, c) if next_segment else "none"
-        return f"goal: {goal} actions: {actions_to_text(lang, segment, c)} next: {nxt}"
+        src = f"goal: {goal} actions: {actions_to_text(lang, segment, c)} next: {nxt}"
+        return src if view is None else f"{src} sees: {view}"
 
-    def _sources(self, goals, segments, next_segments) -> list[str]:
-        if not (len(goals) == len(segments) == len(next_segments)):
-            raise ValueError("goals, segments and next_segments differ in length")
-        return [self.source(g, s, n) for g, s, n in zip(goals, segments, next_segments, strict=True)]
+    def _sources(self, goals, segments, next_segments, views=None) -> list[str]:
+        views = [None] * len(goals) if views is None else list(views)
+        if not (len(goals) == len(segments) == len(next_segments) == len(views)):
+            raise ValueError("goals, segments, next_segments and views differ in length")
+        return [self.source(*x) for x in zip(goals, segments, next_segments, views, strict=True)]
 
     def loss(
         self,
@@ -69,13 +83,14 @@ class Proposal(Seq2SeqModel):
         segments: Sequence[Sequence[ActionSpec]],
         next_segments: Sequence[Sequence[ActionSpec] | None],
         descriptions: Sequence[str],
+        views: Sequence[str] | None = None,
     ) -> Tensor:
         """Mean token NLL of the descriptions (scalar)."""
-        return self.text_loss(self._sources(goals, segments, next_segments), descriptions)
+        return self.text_loss(self._sources(goals, segments, next_segments, views), descriptions)
 
-    def log_likelihood(self, goals, segments, next_segments, descriptions) -> Tensor:
-        """log q(description | segment, next segment, goal) -> (B,)."""
-        return self.text_log_likelihood(self._sources(goals, segments, next_segments), descriptions)
+    def log_likelihood(self, goals, segments, next_segments, descriptions, views=None) -> Tensor:
+        """log q(description | segment, next segment, goal[, view]) -> (B,)."""
+        return self.text_log_likelihood(self._sources(goals, segments, next_segments, views), descriptions)
 
     def propose(
         self,
@@ -83,9 +98,10 @@ class Proposal(Seq2SeqModel):
         segments: Sequence[Sequence[ActionSpec]],
         next_segments: Sequence[Sequence[ActionSpec] | None],
         beam_size: int = 1,
+        views: Sequence[str] | None = None,
     ) -> list[str]:
         """argmax_tau q(tau | ...) for each segment (greedy, or beam search when beam_size > 1)."""
-        return self.generate(self._sources(goals, segments, next_segments), beam_size)
+        return self.generate(self._sources(goals, segments, next_segments, views), beam_size)
 
     def propose_nbest(
         self,
@@ -93,6 +109,7 @@ class Proposal(Seq2SeqModel):
         segments: Sequence[Sequence[ActionSpec]],
         next_segments: Sequence[Sequence[ActionSpec] | None],
         beam_size: int,
+        views: Sequence[str] | None = None,
     ) -> list[list[tuple[str, float]]]:
         """q's beam-search candidates for each segment, best first: [[(description, log q), ...]]."""
-        return self.generate_nbest(self._sources(goals, segments, next_segments), beam_size)
+        return self.generate_nbest(self._sources(goals, segments, next_segments, views), beam_size)

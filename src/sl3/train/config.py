@@ -60,6 +60,8 @@ class ModelConfig:
     goal_attention: bool = False
     # pi_E pools the observed objects the step's description names, by the domain's reading of its words
     goal_match: bool = False
+    # q also reads what the agent sees where the segment ends, in the domain's words (sl3.models.proposal)
+    q_view: bool = False
 
     @property
     def dropped(self) -> tuple[str, ...]:

@@ -80,7 +80,7 @@ RULES: tuple[Rule, ...] = (
 )
 BOOLS = ("model.pretrained", "algorithm.no_latent", "algorithm.gold_alignments", "algorithm.relabel_with_plans",
          "algorithm.dp_dev", "algorithm.final_q_update", "algorithm.replayed_runs", "model.goal_attention",
-         "model.goal_match", "data.object_memory")  # fmt: skip
+         "model.goal_match", "model.q_view", "data.object_memory")  # fmt: skip
 STRINGS = ("preset", "device", "model.backbone", "algorithm.policy", "algorithm.hmm", "algorithm.segment_count",
            "data.domain")
 

@@ -8,10 +8,14 @@ their given descriptions; unannotated ones get q's labels (paper §3, "Labeling"
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
-from sl3.domain import ActionSpec, Demonstration
+from sl3.domain import ActionSpec, Demonstration, ObservationSource, ObservationSpec
 from sl3.segment.io import Segmentation
+
+
+# what the agent sees, in words, after each of the given steps of a demonstration (q's `model.q_view`)
+ViewsOf = Callable[[Demonstration, Sequence[int]], list[str | None]]
 
 
 def gold_segmentation(d: Demonstration, with_labels: bool = True) -> Segmentation:
@@ -47,12 +51,14 @@ class PlanExample:
 
 @dataclass(frozen=True)
 class ProposalExample:
-    """q's example: goal, a segment's actions, the next segment's actions (or None), its description."""
+    """q's example: goal, a segment's actions, the next segment's actions (or None), its description, and
+    what the agent sees where the segment ends (None unless q reads it)."""
 
     goal: str
     segment: tuple[ActionSpec, ...]
     next_segment: tuple[ActionSpec, ...] | None
     description: str
+    view: str | None = None
 
 
 def segment_examples(d: Demonstration, s: Segmentation) -> list[SegmentExample]:
@@ -68,21 +74,39 @@ def plan_example(d: Demonstration, s: Segmentation) -> PlanExample:
     return PlanExample(d.goal, s.labels)
 
 
-def proposal_inputs(d: Demonstration, s: Segmentation) -> list[tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None]]:
-    """(goal, segment actions, next segment actions) for every segment of a demonstration."""
+ProposalInput = tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None, str | None]
+
+
+def proposal_inputs(d: Demonstration, s: Segmentation, views: ViewsOf | None = None) -> list[ProposalInput]:
+    """(goal, segment actions, next segment actions, view) for every segment of a demonstration; the view
+    (what the agent sees where the segment ends) from ``views`` (q with `model.q_view`), else None."""
     specs = d.actions
     spans = s.segments()
+    seen = views(d, [b for _, b in spans]) if views is not None else [None] * len(spans)
     out = []
     for i, (a, b) in enumerate(spans):
         nxt = specs[spans[i + 1][0] : spans[i + 1][1]] if i + 1 < len(spans) else None
-        out.append((d.goal, specs[a:b], nxt))
+        out.append((d.goal, specs[a:b], nxt, seen[i]))
     return out
 
 
-def proposal_examples(d: Demonstration, s: Segmentation) -> list[ProposalExample]:
+def proposal_examples(d: Demonstration, s: Segmentation, views: ViewsOf | None = None) -> list[ProposalExample]:
     if s.labels is None:
         raise ValueError(f"{d.demo_id}: segmentation has no labels")
-    return [ProposalExample(g, seg, nxt, lab) for (g, seg, nxt), lab in zip(proposal_inputs(d, s), s.labels)]
+    return [ProposalExample(g, seg, nxt, lab, view)
+            for (g, seg, nxt, view), lab in zip(proposal_inputs(d, s, views), s.labels)]
+
+
+def store_views(store: ObservationSource, spec: ObservationSpec) -> ViewsOf:
+    """`ViewsOf` reading the observation after action t-1 (row t of the demo's observations) of `store`,
+    clamped to the last row as `ObservationSource.segment` is (a domain may record none after the last action)."""
+
+    def views(d: Demonstration, steps: Sequence[int]) -> list[str | None]:
+        obs = store.demo(d.episode_id)
+        last = obs.obs_feats.shape[0] - 1
+        return [spec.describe_view(obs.obs_feats[min(t, last)], obs.obs_mask[min(t, last)]) for t in steps]
+
+    return views
 
 
 def replayed_examples(d: Demonstration, s: Segmentation, spans: Mapping[int, tuple[str, int]]) -> list[SegmentExample]:

@@ -18,20 +18,22 @@ from tqdm.auto import tqdm
 
 from sl3.domain import ActionSpec
 
-# (goal, segment actions, next segment actions, episode id, segment start)
-Item = tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None, str, int]
+# (goal, segment actions, next segment actions, episode id, segment start, view where it ends or None)
+Item = tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None, str, int, str | None]
 
 
-def segment_items(demos: Sequence[Any], segs: dict[str, Any]) -> tuple[list[Item], list[tuple[int, int]]]:
-    """The labelling items of every segment of `demos` under `segs`, and each item's (demo index, segment)."""
+def segment_items(demos: Sequence[Any], segs: dict[str, Any], views: Any = None
+                  ) -> tuple[list[Item], list[tuple[int, int]]]:
+    """The labelling items of every segment of `demos` under `segs`, and each item's (demo index, segment);
+    ``views``: a `sl3.train.examples.ViewsOf` for a q that reads what the agent sees."""
     from sl3.train.examples import proposal_inputs
 
     items: list[Item] = []
     where: list[tuple[int, int]] = []
     for i, x in enumerate(demos):
         s = segs[x.demo_id]
-        for j, ((g, seg, nxt), (start, _)) in enumerate(zip(proposal_inputs(x, s), s.segments())):
-            items.append((g, seg, nxt, x.episode_id, start))
+        for j, ((g, seg, nxt, view), (start, _)) in enumerate(zip(proposal_inputs(x, s, views), s.segments())):
+            items.append((g, seg, nxt, x.episode_id, start, view))
             where.append((i, j))
     return items, where
 
@@ -64,10 +66,11 @@ def label_segments(q: Any, items: Sequence[Item], batch: int = 64, beam: int = 1
             goals = [c[0] for c in chunk]
             segs = [list(c[1]) for c in chunk]
             nxts = [None if c[2] is None else list(c[2]) for c in chunk]
+            views = None if all(c[5] is None for c in chunk) else [c[5] for c in chunk]
             if not rerank:
-                texts = list(q.propose(goals, segs, nxts, beam_size=beam))
+                texts = list(q.propose(goals, segs, nxts, beam_size=beam, views=views))
             else:
-                texts = _rerank(executor, store, chunk, q.propose_nbest(goals, segs, nxts, beam))
+                texts = _rerank(executor, store, chunk, q.propose_nbest(goals, segs, nxts, beam, views=views))
             if progress is not None:
                 progress.record(str(k), texts)
             out += texts

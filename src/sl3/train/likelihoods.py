@@ -32,9 +32,10 @@ def _controller(model: Any, batch: Sequence[Any]) -> torch.Tensor:
 
 
 def _proposal(model: Any, batch: Sequence[Any]) -> torch.Tensor:
+    views = [b.view for b in batch]
     return model.log_likelihood([b.goal for b in batch], [list(b.segment) for b in batch],
                                 [None if b.next_segment is None else list(b.next_segment) for b in batch],
-                                [b.description for b in batch])
+                                [b.description for b in batch], None if all(v is None for v in views) else views)
 
 
 # pi_C's target is the whole plan: its length in characters tracks its token count

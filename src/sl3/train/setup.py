@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sl3.domain import Demonstration, Domain, ObservationSource
+from sl3.errors import UsageError
 from sl3.policies import Policy
 from sl3.train.config import TrainConfig
 from sl3.train.manifest import Manifest, check_manifest, make_manifest
@@ -128,8 +129,11 @@ def build_policy(data: RunData, policy_cls: type[Policy]) -> Policy:
         models["executor"] = Executor(ecfg, texts=texts if texts is not None else descs, specs=specs,
                                       language=language)
     if "proposal" in which:
-        models["proposal"] = Proposal(ProposalConfig(backbone=bb), texts=goals + descs, specs=specs,
-                                      language=language)
+        if cfg.model.q_view and not data.domain.observation_spec.row_words:
+            raise UsageError(f"--model.q_view: the {data.domain.name} domain's ObservationSpec names no objects "
+                             "(row_words), so q cannot read what the agent sees")
+        models["proposal"] = Proposal(ProposalConfig(backbone=bb, view=cfg.model.q_view), texts=goals + descs,
+                                      specs=specs, language=language)
     return policy_cls(**models)
 
 

@@ -35,9 +35,11 @@ from sl3.train.epoch_checkpoint import EpochCheckpoints
 from sl3.train.examples import (
     gold_segmentation,
     plan_example,
+    ViewsOf,
     proposal_examples,
     relabel,
     segment_examples,
+    store_views,
 )
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
@@ -147,7 +149,7 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
         mine = shard(targets, self.world)
         out: list[Segmentation] = []
         a = self.cfg.algorithm
-        items, where = segment_items(mine, self.segs)
+        items, where = segment_items(mine, self.segs, self.q_views())
         # pi_E can weigh q's candidates only once it has been trained (from the first update on)
         rerank = a.label_rerank and not phase.startswith("it1.") and self.policy.executor is not None
         if rerank:
@@ -180,14 +182,21 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
 
     def examples(self, demos: Sequence[Demonstration]) -> tuple[list[Any], list[Any], list[Any]]:
         plans, segs, props = [], [], []
+        views = self.q_views()
         for x in demos:
             s = self.segs.get(x.demo_id)
             if s is None or s.labels is None:
                 continue
             plans.append(plan_example(x, s))
             segs.extend(segment_examples(x, s))
-            props.extend(proposal_examples(x, s))
+            props.extend(proposal_examples(x, s, views))
         return plans, segs, props
+
+    def q_views(self) -> ViewsOf | None:
+        """What q reads of the observations (`model.q_view`): the view where each segment ends; else None."""
+        if not self.cfg.model.q_view:
+            return None
+        return store_views(self.data.store, self.data.domain.observation_spec)
 
     def update_demos(self, pool: Sequence[Demonstration]) -> list[Demonstration]:
         if self.cfg.algorithm.no_latent:
