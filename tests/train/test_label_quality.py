@@ -35,6 +35,8 @@ def test_exact_and_skill_agreement_counted_per_labelled_segment():
     assert q["exact"] == round(1 / 3, 4)  # only the first, up to case and punctuation
     assert q["skill"] == round(2 / 3, 4)  # the mug is not the cup; "go" and "walk" are the same kind
     assert q["kind"] == 1.0 and q["object"] == round(2 / 3, 4) and q["parsed"] == 1.0
+    assert q["by_kind"] == {"goto": {"segments": 2, "kind": 1.0, "object": 1.0},
+                            "pickup": {"segments": 1, "kind": 1.0, "object": 0.0}}
     no_skill = label_quality([d], {"d0": seg})
     assert set(no_skill) == {"segments", "exact"}
 

@@ -61,6 +61,10 @@ def render_curves(c: dict[str, Any]) -> str:
         out.append("q's labels vs the held-back human descriptions:")
         out += [f"  {r['phase']:<14} exact {r.get('exact')}  skill {r.get('skill')}  kind {r.get('kind')}  "
                 f"object {r.get('object')}  ({r.get('segments')} segments)" for r in c["labels"]]
+        for r in c["labels"]:
+            if isinstance(r.get("by_kind"), dict):
+                out.append(f"  {r['phase']:<14} object right by kind of step: " + ", ".join(
+                    f"{k} {v['object']:.3f} ({v['segments']})" for k, v in r["by_kind"].items()))
     return "\n".join(out)
 
 

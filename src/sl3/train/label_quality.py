@@ -45,9 +45,12 @@ def label_quality(demos: Sequence[Demonstration], segs: dict[str, Segmentation],
     """Agreement of the segmentations' labels with the demos' own descriptions, over labelled segments.
 
     Returns {"segments": N, "exact": fraction, and with `skill_of`: "skill", "kind", "object",
-    "parsed": fraction of gold descriptions the domain reads as a skill}; fractions are None when N = 0.
+    "parsed": fraction of gold descriptions the domain reads as a skill, "by_kind": {gold kind: {"segments",
+    "kind", "object"}} (where the skills are (kind, object) pairs: which kinds of step q names wrongly)};
+    fractions are None when N = 0.
     """
     n = exact = skill = kind = obj = parsed = 0
+    per: dict[str, list[int]] = {}  # gold kind -> [segments, kind right, object right]
     for d in demos:
         s = segs.get(d.demo_id)
         if s is None or s.labels is None:
@@ -65,12 +68,19 @@ def label_quality(demos: Sequence[Demonstration], segs: dict[str, Segmentation],
                 continue
             parsed += 1
             skill += got == want
-            if isinstance(want, tuple) and isinstance(got, tuple) and len(want) == len(got) == 2:
-                kind += got[0] == want[0]
-                obj += got[1] == want[1]
+            if isinstance(want, tuple) and len(want) == 2:
+                row = per.setdefault(str(want[0]), [0, 0, 0])
+                row[0] += 1
+                if isinstance(got, tuple) and len(got) == 2:
+                    kind += got[0] == want[0]
+                    obj += got[1] == want[1]
+                    row[1] += got[0] == want[0]
+                    row[2] += got[1] == want[1]
     out: dict[str, Any] = {"segments": n, "exact": round(exact / n, 4) if n else None}
     if skill_of is not None:
         out["parsed"] = round(parsed / n, 4) if n else None
         for name, v in (("skill", skill), ("kind", kind), ("object", obj)):
             out[name] = round(v / parsed, 4) if parsed else None
+        out["by_kind"] = {k: {"segments": r[0], "kind": round(r[1] / r[0], 4), "object": round(r[2] / r[0], 4)}
+                          for k, r in sorted(per.items())}
     return out
