@@ -90,3 +90,12 @@ def test_a_feature_group_the_domain_does_not_have_is_a_usage_error_before_any_wo
     with pytest.raises(UsageError, match=r"unknown feature group\(s\) \['free_space'\]; this domain has none"):
         train(cfg, tmp_path / "run", domain=CorridorDomain())
     assert not (tmp_path / "run" / "manifest.json").exists()
+
+
+def test_q_reading_views_of_a_domain_that_names_no_objects_is_a_usage_error(tmp_path: Path) -> None:
+    from sl3.errors import UsageError
+
+    cfg = toy_config()
+    cfg.model.q_view = True
+    with pytest.raises(UsageError, match=r"--model.q_view: .* names no objects \(row_words\)"):
+        train(cfg, tmp_path / "run", domain=CorridorDomain())
