@@ -8,8 +8,7 @@ from functools import lru_cache
 from sl3.alfred import language as lang
 from sl3.alfred.skills import mentioned_objects, object_alternatives, parse_skill
 from sl3.domain.actions import ActionSpec
-
-_CLASS_COLUMN = {c: i for i, c in enumerate(lang.OBJECT_CLASSES)}
+from sl3.sim.observation import CLASS_INDEX  # the one-hot class columns the reading names
 
 
 class AlfredLanguage:
@@ -54,4 +53,4 @@ def _named_columns(text: str) -> tuple[int, ...]:
     named = mentioned_objects(text)
     if sk is not None and sk.object_class:
         named.insert(0, sk.object_class)  # "go to the diningtable": the navigation parse's class
-    return tuple(sorted({_CLASS_COLUMN[a] for c in named for a in object_alternatives(c) if a in _CLASS_COLUMN}))
+    return tuple(sorted({CLASS_INDEX[a] for c in named for a in object_alternatives(c) if a in CLASS_INDEX}))

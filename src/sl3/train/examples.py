@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
+import torch
+
 from sl3.domain import ActionSpec, Demonstration, ObservationSource, ObservationSpec
 from sl3.segment.io import Segmentation
 
@@ -102,9 +104,8 @@ def store_views(store: ObservationSource, spec: ObservationSpec) -> ViewsOf:
     clamped to the last row as `ObservationSource.segment` is (a domain may record none after the last action)."""
 
     def views(d: Demonstration, steps: Sequence[int]) -> list[str | None]:
-        obs = store.demo(d.episode_id)
-        last = obs.obs_feats.shape[0] - 1
-        return [spec.describe_view(obs.obs_feats[min(t, last)], obs.obs_mask[min(t, last)]) for t in steps]
+        rows = store.demo(d.episode_id).select(torch.as_tensor(list(steps), dtype=torch.long))
+        return [spec.describe_view(f, m) for f, m in zip(rows.obs_feats, rows.obs_mask)]
 
     return views
 
