@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from sl3.errors import UsageError
-from sl3.train.config import TrainConfig, preset_config
+from sl3.train.config import TrainConfig, parse_config, preset_config
 from sl3.train.setup import subset_demos
 
 
@@ -21,6 +21,12 @@ def test_presets() -> None:
     # on all of train the boundary model sets the unannotated demos' count; the quick preset keeps the paper's
     assert (preset_config("default").algorithm.segment_count, p.algorithm.segment_count) == ("model", "model")
     assert q.algorithm.segment_count == "labels"
+    # the object memory and goal match are the default preset's, not the quick preset's (its tables predate them)
+    d = preset_config("default")
+    assert (d.data.object_memory, d.model.goal_match) == (True, True)
+    assert (q.data.object_memory, q.model.goal_match) == (False, False)
+    off = parse_config("default", ["--data.object_memory=false", "--model.goal_match=false"])
+    assert (off.data.object_memory, off.model.goal_match) == (False, False)
 
 
 def test_derived_values_are_resolved_and_visible() -> None:

@@ -264,10 +264,13 @@ PRESETS: dict[str, dict[str, Any]] = {
     # annotated demos have not been measured for it, so it keeps the paper's count. The dev demos are segmented
     # as train's are (dp_dev): early stopping must score pi_E on segments like those it trains on, and with the
     # boundary model only the 159 annotated dev demos take a DP.
-    "default": {"model": {"d_model": 64, "layers": 2},
+    # The object memory and goal match are on at this scale: one training with them lifted valid_seen's online
+    # GoTo from 9.4% to 17.0% (n = 395, intervals apart) and dev's from 11.2% to 18.7% (docs/evaluation.md,
+    # "Memory + goal match at the default scale"). The quick preset's tables are trained without them.
+    "default": {"model": {"d_model": 64, "layers": 2, "goal_match": True},
                 "optim": {"max_epochs": 4, "q_epochs": 2, "controller_epochs": 4, "q_init_epochs": 8},
                 "algorithm": {"iterations": 2, "final_q_update": False, "segment_count": "model"},
-                "data": {"max_demos": None}},
+                "data": {"max_demos": None, "object_memory": True}},
     "paper": {"model": {"backbone": "minilm"},
               "optim": {"batch_size": 16, "max_epochs": 10, "q_epochs": 8, "controller_epochs": 8},
               "algorithm": {"iterations": 3, "segment_count": "model"}, "data": {"max_demos": None}},
