@@ -90,3 +90,24 @@ def test_q_sees_the_view_after_each_segments_last_action() -> None:
     got = proposal_examples(d, s, views)
     assert [(x.description, x.view, len(x.segment)) for x in got] == [
         ("s0", "fridge", 3), ("s1", "sink", 1), ("s2", "fridge", 2), ("s3", "fridge", 3)]
+
+
+def test_each_segment_end_is_described_once() -> None:
+    from sl3.domain import ObservationSpec
+    from sl3.train.examples import proposal_inputs, store_views
+
+    class Counting(_DemoStore):
+        reads = 0
+
+        def demo(self, episode_id: str) -> Observations:
+            Counting.reads += 1
+            return super().demo(episode_id)
+
+    d = _demo(9)
+    s = Segmentation("d", 9, (3, 4, 6), ("s0", "s1", "s2", "s3"), "dp")
+    views = store_views(Counting(), ObservationSpec(4, 0, row_words=("fridge", "sink", "apple"), distant_column=3))
+    first = [x[3] for x in proposal_inputs(d, s, views)]
+    again = [x[3] for x in proposal_inputs(d, s, views)]  # every update phase asks for the same ends again
+    assert first == again == ["fridge", "sink", "fridge", "fridge"] and Counting.reads == 1
+    other = Segmentation("d", 9, (2,), ("s0", "s1"), "dp")  # a new segmentation: only its new end is read
+    assert [x[3] for x in proposal_inputs(d, other, views)] == ["apple", "fridge"] and Counting.reads == 2

@@ -101,11 +101,18 @@ def proposal_examples(d: Demonstration, s: Segmentation, views: ViewsOf | None =
 
 def store_views(store: ObservationSource, spec: ObservationSpec) -> ViewsOf:
     """`ViewsOf` reading the observation after action t-1 (row t of the demo's observations) of `store`,
-    clamped to the last row as `ObservationSource.segment` is (a domain may record none after the last action)."""
+    clamped to the last row as `ObservationSource.segment` is (a domain may record none after the last action).
+    Each (episode, step) is described once: the observations do not change during training, and every update
+    phase and labelling pass asks again for the same segment ends."""
+    seen: dict[tuple[str, int], str | None] = {}
 
     def views(d: Demonstration, steps: Sequence[int]) -> list[str | None]:
-        rows = store.demo(d.episode_id).select(torch.as_tensor(list(steps), dtype=torch.long))
-        return [spec.describe_view(f, m) for f, m in zip(rows.obs_feats, rows.obs_mask)]
+        new = sorted({t for t in steps if (d.episode_id, t) not in seen})
+        if new:
+            rows = store.demo(d.episode_id).select(torch.as_tensor(new, dtype=torch.long))
+            seen.update(((d.episode_id, t), spec.describe_view(f, m))
+                        for t, f, m in zip(new, rows.obs_feats, rows.obs_mask))
+        return [seen[(d.episode_id, t)] for t in steps]
 
     return views
 

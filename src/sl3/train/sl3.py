@@ -75,6 +75,7 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
     segs: dict[str, Segmentation] = field(default_factory=dict)
     replayed_runs: ReplayedRuns | None = None  # built at the first update that needs them
     recoveries: Recoveries | None = None  # likewise
+    _q_views: ViewsOf | None = field(default=None, repr=False)  # made at the first call of q_views
 
     @staticmethod
     def phases(cfg: Any) -> list[str]:
@@ -196,7 +197,9 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
         """What q reads of the observations (`model.q_view`): the view where each segment ends; else None."""
         if not self.cfg.model.q_view:
             return None
-        return store_views(self.data.store, self.data.domain.observation_spec)
+        if self._q_views is None:  # one reader for the run, so that its descriptions are made once
+            self._q_views = store_views(self.data.store, self.data.domain.observation_spec)
+        return self._q_views
 
     def update_demos(self, pool: Sequence[Demonstration]) -> list[Demonstration]:
         if self.cfg.algorithm.no_latent:
