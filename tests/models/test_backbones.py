@@ -82,3 +82,17 @@ def test_incremental_decoding_equals_full(kind, t5_dir):
     assert mem.hidden.shape == (2, 9, bb.d_model)
     torch.testing.assert_close(torch.cat(parts, dim=1), full, atol=1e-5, rtol=1e-4)
     assert bb.lm_logits(full).shape == (2, 6, bb.vocab_size)
+
+
+def test_memory_rows_select_every_field_of_a_subclass() -> None:
+    from sl3.models.backbones.base import Memory
+    from sl3.models.executor.model import DescriptionMemory
+
+    h, m, named = torch.arange(24.0).view(3, 4, 2), torch.tensor([[1, 1, 0, 0]] * 3).bool(), torch.eye(3)
+    idx = torch.tensor([2, 0])
+    got = DescriptionMemory(h, m, named).index_select(idx)
+    assert type(got) is DescriptionMemory
+    assert torch.equal(got.hidden, h[[2, 0]]) and torch.equal(got.mask, m[[2, 0]]) and torch.equal(got.named, named[[2, 0]])
+    plain = DescriptionMemory(h, m).index_select(idx)  # no goal match: named stays absent
+    assert plain.named is None and torch.equal(plain.hidden, h[[2, 0]])
+    assert type(Memory(h, m).index_select(idx)) is Memory

@@ -16,7 +16,7 @@ so a cache must not be reused once it has been passed to ``decode``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,14 +27,16 @@ from torch import Tensor, nn
 @dataclass
 class Memory:
     """Encoder output: hidden (B, S, d_model) and mask (B, S) bool (True = real position). Models that keep
-    more per source sequence subclass it and override ``index_select``."""
+    more per source sequence subclass it with more fields, each a (B, ...) tensor or None."""
 
     hidden: Tensor
     mask: Tensor
 
     def index_select(self, index: Tensor) -> Memory:
-        """The rows ``index`` (N,) of the batch: hidden (N, S, d_model), mask (N, S)."""
-        return Memory(self.hidden.index_select(0, index), self.mask.index_select(0, index))
+        """The rows ``index`` (N,) of the batch of every tensor field (hidden (N, S, d_model), mask (N, S),
+        a subclass's own), as the same class; None fields stay None."""
+        return replace(self, **{f.name: getattr(self, f.name).index_select(0, index) for f in fields(self)
+                                if getattr(self, f.name) is not None})
 
 
 class Backbone(nn.Module):

@@ -49,11 +49,7 @@ class DescriptionMemory(Memory):
     weights ``named`` (B, F): per description, 1 at the object-row columns that mark an object it names.
     Kept here, not on the backbone's Memory, because only the executor's observation encoder reads it."""
 
-    named: Tensor | None = None
-
-    def index_select(self, index: Tensor) -> DescriptionMemory:
-        named = self.named.index_select(0, index) if self.named is not None else None
-        return DescriptionMemory(self.hidden.index_select(0, index), self.mask.index_select(0, index), named)
+    named: Tensor | None = None  # Memory.index_select selects its rows with the others'
 
 
 class ExecutorModel(Saveable):
