@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -75,7 +76,6 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
     segs: dict[str, Segmentation] = field(default_factory=dict)
     replayed_runs: ReplayedRuns | None = None  # built at the first update that needs them
     recoveries: Recoveries | None = None  # likewise
-    _q_views: ViewsOf | None = field(default=None, repr=False)  # made at the first call of q_views
 
     @staticmethod
     def phases(cfg: Any) -> list[str]:
@@ -150,7 +150,7 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
         mine = shard(targets, self.world)
         out: list[Segmentation] = []
         a = self.cfg.algorithm
-        items, where = segment_items(mine, self.segs, self.q_views())
+        items, where = segment_items(mine, self.segs, self.q_views)
         # pi_E can weigh q's candidates only once it has been trained (from the first update on)
         rerank = a.label_rerank and not phase.startswith("it1.") and self.policy.executor is not None
         if rerank:
@@ -183,7 +183,7 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
 
     def examples(self, demos: Sequence[Demonstration]) -> tuple[list[Any], list[Any], list[Any]]:
         plans, segs, props = [], [], []
-        views = self.q_views()
+        views = self.q_views
         for x in demos:
             s = self.segs.get(x.demo_id)
             if s is None or s.labels is None:
@@ -193,13 +193,13 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
             props.extend(proposal_examples(x, s, views))
         return plans, segs, props
 
+    @cached_property
     def q_views(self) -> ViewsOf | None:
-        """What q reads of the observations (`model.q_view`): the view where each segment ends; else None."""
+        """What q reads of the observations (`model.q_view`): the view where each segment ends; else None.
+        One reader for the run, so that each segment end is described once."""
         if not self.cfg.model.q_view:
             return None
-        if self._q_views is None:  # one reader for the run, so that its descriptions are made once
-            self._q_views = store_views(self.data.store, self.data.domain.observation_spec)
-        return self._q_views
+        return store_views(self.data.store, self.data.domain.observation_spec)
 
     def update_demos(self, pool: Sequence[Demonstration]) -> list[Demonstration]:
         if self.cfg.algorithm.no_latent:
