@@ -4,7 +4,8 @@ In the online subtask protocol pi_E executes pi_C's description of step k, teach
 prefix; a "Go to the X" step with the wrong X sends pi_E to the wrong place, however well it walks. This
 scores pi_C's teacher-forced "Go to" steps on a run's own dev demonstrations (train floor plans the run held
 out; never an evaluation split) against the human step: is it a navigation step, and does it name the same
-object class (`sl3.alfred.skills.parse_skill`)? Split by whether the human step's class is named in the
+object class (`sl3.alfred.skills.parse_skill`), or one the word may mean (`object_alternatives`: a desk or a
+floor lamp)? Split by whether the human step's class is named in the
 goal text at all: where it is not (typically the first leg, to wherever the object to pick up lies), a
 controller that reads only the goal, as the paper's does, can only guess it.
 
@@ -20,7 +21,7 @@ from collections import Counter
 import torch
 
 from sl3.alfred.paths import resolve_data_dir
-from sl3.alfred.skills import mentioned_objects, parse_skill
+from sl3.alfred.skills import mentioned_objects, object_alternatives, parse_skill
 from sl3.domain.registry import make as make_domain
 from sl3.evaluate.runner import load_agent
 from sl3.train.manifest import Manifest
@@ -45,10 +46,13 @@ def score(run: str, data: str, limit: int, beam: int) -> tuple[Counter[str], Cou
             pred = parse_skill(said)
             group = "named in the goal" if gold.object_class in mentioned_objects(d.goal) else "not in the goal"
             same = pred is not None and pred.object_class == gold.object_class
+            # "lamp": a desk or a floor lamp, which pi_E's goal match reads as either
+            alike = pred is not None and pred.object_class in object_alternatives(gold.object_class)
             for key in ("all", group):
                 c[f"n {key}"] += 1
                 c[f"nav {key}"] += pred is not None and pred.kind == gold.kind
                 c[f"same {key}"] += same
+                c[f"alike {key}"] += alike
             if not same:
                 confusions[(gold.object_class, pred.object_class if pred and pred.object_class else said)] += 1
     return c, confusions
@@ -64,11 +68,12 @@ def main() -> None:
     t0 = time.time()
     with torch.no_grad():
         c, confusions = score(args.run, str(resolve_data_dir(args.data)), args.limit, args.beam)
-    print(f"{'human Go to step':24s} {'n':>5s} {'pi_C: a Go to':>14s} {'same class':>11s}")
+    print(f"{'human Go to step':24s} {'n':>5s} {'pi_C: a Go to':>14s} {'same class':>11s} {'or alike':>9s}")
     for key in ("all", "named in the goal", "not in the goal"):
         n = c[f"n {key}"]
         if n:
-            print(f"{key:24s} {n:5d} {100 * c[f'nav {key}'] / n:13.1f}% {100 * c[f'same {key}'] / n:10.1f}%")
+            print(f"{key:24s} {n:5d} {100 * c[f'nav {key}'] / n:13.1f}% {100 * c[f'same {key}'] / n:10.1f}% "
+                  f"{100 * c[f'alike {key}'] / n:8.1f}%")
     if c["gold step not parsed"]:
         print(f"human steps without a parsed class (not scored): {c['gold step not parsed']}")
     print("most frequent confusions (human -> pi_C):",
