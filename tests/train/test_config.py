@@ -14,17 +14,18 @@ from sl3.train.setup import subset_demos
 
 def test_presets() -> None:
     q = preset_config("quick")
-    assert (q.model.backbone, q.data.max_demos, q.algorithm.iterations) == ("tiny", 2000, 2)
+    assert (q.model.backbone, q.data.max_demos, q.algorithm.iterations) == ("tiny", 4000, 2)
     assert preset_config("default").data.max_demos is None
     p = preset_config("paper")
     assert p.model.backbone == "minilm" and p.data.max_demos is None
     # on all of train the boundary model sets the unannotated demos' count; the quick preset keeps the paper's
     assert (preset_config("default").algorithm.segment_count, p.algorithm.segment_count) == ("model", "model")
     assert q.algorithm.segment_count == "labels"
-    # the object memory and goal match are the default preset's, not the quick preset's (its tables predate them)
+    # the object memory and goal match are on in the quick and default presets, off in the paper's
     d = preset_config("default")
     assert (d.data.object_memory, d.model.goal_match) == (True, True)
-    assert (q.data.object_memory, q.model.goal_match) == (False, False)
+    assert (q.data.object_memory, q.model.goal_match) == (True, True)
+    assert (p.data.object_memory, p.model.goal_match) == (False, False)
     off = parse_config("default", ["--data.object_memory=false", "--model.goal_match=false"])
     assert (off.data.object_memory, off.model.goal_match) == (False, False)
 

@@ -253,10 +253,14 @@ def resolve(cfg: TrainConfig) -> TrainConfig:
 
 # Presets: nested overrides of the defaults. One line on the command line (`--preset quick`).
 PRESETS: dict[str, dict[str, Any]] = {
-    "quick": {"model": {"d_model": 64, "layers": 1},
+    # 4,000 demonstrations with the object memory and goal match: against 2,000 with them, three seeds on
+    # valid_seen --limit 60, online GoTo 11.7 -> 14.7% and end to end with the planner 18.0 -> 34.5% (seed 0
+    # on all of valid_seen: GoTo 8.9 -> 10.8, with the planner 16.1 -> 30.2), for about 16 min of training on
+    # 2 cores instead of 11 (docs/evaluation.md, "What 4,000 demonstrations buy at the quick scale").
+    "quick": {"model": {"d_model": 64, "layers": 1, "goal_match": True},
               "optim": {"tiny_lr": 3e-3, "batch_size": 32, "max_epochs": 3, "q_epochs": 1, "controller_epochs": 8},
               "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False},
-              "data": {"max_demos": 2000}},
+              "data": {"max_demos": 4000, "object_memory": True}},
     # All of train in about 2 h on 2 CPU cores (docs/training.md, "Throughput"): the width and the epochs
     # are what that budget buys; each update phase still stops early on the dev split.
     # On all of train the unannotated demos' number of segments comes from the boundary model fit to the
@@ -266,7 +270,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     # boundary model only the 159 annotated dev demos take a DP.
     # The object memory and goal match are on at this scale: one training with them lifted valid_seen's online
     # GoTo from 9.4% to 17.0% (n = 395, intervals apart) and dev's from 11.2% to 18.7% (docs/evaluation.md,
-    # "Memory + goal match at the default scale"). The quick preset's tables are trained without them.
+    # "Memory + goal match at the default scale").
     "default": {"model": {"d_model": 64, "layers": 2, "goal_match": True},
                 "optim": {"max_epochs": 4, "q_epochs": 2, "controller_epochs": 4, "q_init_epochs": 8},
                 "algorithm": {"iterations": 2, "final_q_update": False, "segment_count": "model"},
