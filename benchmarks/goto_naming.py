@@ -2,7 +2,7 @@
 
 In the online subtask protocol pi_E executes pi_C's description of step k, teacher-forced on the gold plan
 prefix; a "Go to the X" step with the wrong X sends pi_E to the wrong place, however well it walks. This
-scores pi_C's teacher-forced "Go to" steps on a run's own dev demonstrations (train floor plans the run held
+scores pi_C's teacher-forced "Go to" steps on a run's own dev trajectories (one annotation each) (train floor plans the run held
 out; never an evaluation split) against the human step: is it a navigation step, and does it name the same
 object class (`sl3.alfred.skills.parse_skill`), or one the word may mean (`object_alternatives`: a desk or a
 floor lamp)? Split by whether the human step's class is named in the
@@ -24,14 +24,14 @@ from sl3.alfred.paths import resolve_data_dir
 from sl3.alfred.skills import mentioned_objects, object_alternatives, parse_skill
 from sl3.domain.registry import make as make_domain
 from sl3.evaluate.runner import load_agent
-from sl3.train.manifest import Manifest
+
+from goto_failures import dev_trajectories  # the sibling benchmark: the same dev trajectories
 
 
 def score(run: str, data: str, limit: int, beam: int) -> tuple[Counter[str], Counter[tuple[str, str]]]:
     agent, cfg = load_agent(run, data=data)
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(data))
-    dev = set(Manifest.load(f"{run}/manifest.json").dev)
-    demos = [d for d in domain.demonstrations("train") if d.demo_id in dev][:limit]
+    demos = dev_trajectories(domain, run, limit)
     c: Counter[str] = Counter()
     confusions: Counter[tuple[str, str]] = Counter()
     for d in demos:
@@ -62,7 +62,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", required=True)
     ap.add_argument("--data", default=None)
-    ap.add_argument("--limit", type=int, default=150, help="dev demonstrations read at most")
+    ap.add_argument("--limit", type=int, default=150, help="dev trajectories read at most (one annotation each, evenly spaced)")
     ap.add_argument("--beam", type=int, default=1, help="pi_C's beam size (1: greedy, the evaluation's)")
     args = ap.parse_args()
     t0 = time.time()
