@@ -26,14 +26,14 @@ def main() -> None:
     ap.add_argument("--segmentation", default=None, help="file under RUN/segmentations (default: the latest)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    from sl3.train.examples import relabel, store_views
+    from sl3.train.examples import q_views, relabel
     from sl3.train.label_quality import label_quality
     from sl3.train.labelling import label_segments, per_demo, segment_items
     from trained_run import load_run_sample
 
     r = load_run_sample(args.run, args.demos, args.segmentation, args.seed)
     policy, domain, data, segs, demos, path, run = r.policy, r.domain, r.data, r.segs, r.demos, r.segmentation, args.run
-    views = store_views(data.store, domain.observation_spec) if policy.proposal.config.view else None
+    views = q_views(r.config.model, data.store, domain)
     items, where = segment_items(demos, segs, views)
     policy.proposal.eval()
     policy.executor.eval()

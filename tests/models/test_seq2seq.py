@@ -43,7 +43,7 @@ def test_controller_log_likelihood_sums_steps():
     torch.testing.assert_close(ll[0], lp[0].sum())
 
 
-def test_proposal_source_says_what_the_agent_sees_exactly_when_its_config_reads_views():
+def test_proposal_source_says_what_the_agent_sees_only_when_its_config_reads_views():
     bb = BackboneConfig(d_model=16, n_heads=2, d_ff=32)
     plain = Proposal(ProposalConfig(backbone=bb), texts=["go to the fridge"], specs=SPECS, language=LANG)
     seeing = Proposal(ProposalConfig(backbone=bb, view=True), texts=["go to the fridge"], specs=SPECS,
@@ -53,8 +53,8 @@ def test_proposal_source_says_what_the_agent_sees_exactly_when_its_config_reads_
     assert seeing.source("chill an apple", SPECS[:2], None, "fridge, apple") == f"{src} sees: fridge, apple"
     with pytest.raises(ValueError, match="view"):
         plain.source("chill an apple", SPECS[:2], None, "fridge")
-    with pytest.raises(ValueError, match="view"):
-        seeing.propose(["chill an apple"], [SPECS[:2]], [None])
+    # a segment whose view is not shown (model.q_view_segments=navigation) reads as a plain q's source
+    assert seeing.source("chill an apple", SPECS[:2], None, None) == src
     # the view's words are in the tiny vocabulary: nothing of it is read as unknown
     ids = seeing.tokenizer.encode_source(seeing.source("go to the fridge", SPECS[:1], None, "nothing, fridge"), 64)
     assert seeing.tokenizer.unk_id not in ids

@@ -54,7 +54,8 @@ def _leaves(d: dict) -> set:
 
 @pytest.mark.parametrize("bad", [{"data.fraction": 0.0}, {"algorithm.policy": "x"}, {"algorithm.iterations": 0},
                                  {"model.backbone": "gpt"}, {"algorithm.hmm": "x"},
-                                 {"algorithm.segment_count": "hmm"}])
+                                 {"algorithm.segment_count": "hmm"}, {"model.q_view_segments": "pickups"},
+                                 {"model.q_view_segments": "navigation"}])  # the second: without q_view
 def test_bad_values(bad: dict) -> None:
     with pytest.raises(UsageError):
         preset_config("quick", bad)

@@ -92,6 +92,25 @@ def test_q_sees_the_view_after_each_segments_last_action() -> None:
         ("s0", "fridge", 3), ("s1", "sink", 1), ("s2", "fridge", 2), ("s3", "fridge", 3)]
 
 
+def test_q_views_of_navigation_segments_only() -> None:
+    from types import SimpleNamespace
+
+    from sl3.domain import ObservationSpec
+    from sl3.train.config import ModelConfig
+    from sl3.train.examples import proposal_inputs, q_views
+
+    d = _demo(9)  # PickupObject at 0, 3, 6; MoveAhead elsewhere
+    s = Segmentation("d", 9, (3, 4, 6), ("s0", "s1", "s2", "s3"), "dp")  # only [4,6) is all MoveAhead
+    domain = SimpleNamespace(language=SimpleNamespace(navigation_actions=("MoveAhead", "RotateLeft")),
+                             observation_spec=ObservationSpec(4, 0, row_words=("fridge", "sink", "apple"),
+                                                              distant_column=3))
+    assert q_views(ModelConfig(), _DemoStore(), domain) is None
+    every = q_views(ModelConfig(q_view=True), _DemoStore(), domain)
+    nav = q_views(ModelConfig(q_view=True, q_view_segments="navigation"), _DemoStore(), domain)
+    assert [x[3] for x in proposal_inputs(d, s, every)] == ["fridge", "sink", "fridge", "fridge"]
+    assert [x[3] for x in proposal_inputs(d, s, nav)] == [None, None, "fridge", None]
+
+
 def test_each_segment_end_is_described_once() -> None:
     from sl3.domain import ObservationSpec
     from sl3.train.examples import proposal_inputs, store_views

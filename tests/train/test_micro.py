@@ -180,7 +180,8 @@ def test_a_damaged_epoch_checkpoint_is_ignored_not_trusted(tmp_path: Path) -> No
     {"model.pretrained": False, "algorithm.segment_count": "model_dp"},
     {"algorithm.replayed_runs": True, "algorithm.segment_count": "model", "data.object_memory": True,
      "model.goal_attention": True, "model.goal_match": True, "model.q_view": True},
-    {"algorithm.nav_recovery": 1, "model.drop_features": "free_space,far_objects"},
+    {"algorithm.nav_recovery": 1, "model.drop_features": "free_space,far_objects", "model.q_view": True,
+     "model.q_view_segments": "navigation"},
 ])
 def test_variant_flags_run(flags: dict, tmp_path: Path, obs_cache: Path) -> None:
     cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, **flags})

@@ -62,10 +62,10 @@ class Proposal(Seq2SeqModel):
 
     def source(self, goal: str, segment: Sequence[ActionSpec], next_segment: Sequence[ActionSpec] | None,
                view: str | None = None) -> str:
-        """q's input text; ``view`` (what the agent sees where the segment ends) is required exactly when
-        the config reads it."""
-        if (view is None) == self.config.view:
-            raise ValueError("a view is required exactly when q's config has view=True")
+        """q's input text; ``view``: what the agent sees where the segment ends, only for a q whose config
+        reads views; such a q reads None as a segment whose view it is not shown (`model.q_view_segments`)."""
+        if view is not None and not self.config.view:
+            raise ValueError("a view was given to a q whose config has view=False")
         c, lang = self.config.compress_repeats, self.language
         nxt = actions_to_text(lang, next_segment, c) if next_segment else "none"
         src = f"goal: {goal} actions: {actions_to_text(lang, segment, c)} next: {nxt}"

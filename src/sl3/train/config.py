@@ -37,6 +37,7 @@ from sl3.io import atomic_write_text
 ACTION_MODES = ("compact", "text")
 HMM_CONFIGS = ("default", "paper", "kind3")
 SEGMENT_COUNTS = ("labels", "model", "model_dp")
+Q_VIEW_SEGMENTS = ("all", "navigation")
 
 
 @dataclass
@@ -62,6 +63,9 @@ class ModelConfig:
     goal_match: bool = False
     # q also reads what the agent sees where the segment ends, in the domain's words (sl3.models.proposal)
     q_view: bool = False
+    # which segments q sees the view of (with q_view): "all", or "navigation" (only segments made of the domain's
+    # navigation actions, where the walk ends facing its target; docs/training.md, "What q reads")
+    q_view_segments: str = "all"
 
     @property
     def dropped(self) -> tuple[str, ...]:
@@ -185,6 +189,12 @@ class TrainConfig:
         if a.segment_count not in SEGMENT_COUNTS:
             raise UsageError(f"--algorithm.segment_count {a.segment_count!r}: expected one of "
                              f"{', '.join(SEGMENT_COUNTS)}")
+        if m.q_view_segments not in Q_VIEW_SEGMENTS:
+            raise UsageError(f"--model.q_view_segments {m.q_view_segments!r}: expected one of "
+                             f"{', '.join(Q_VIEW_SEGMENTS)}")
+        if m.q_view_segments != "all" and not m.q_view:
+            raise UsageError(f"--model.q_view_segments {m.q_view_segments}: q reads no view without "
+                             "--model.q_view true")
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -82,7 +82,7 @@ BOOLS = ("model.pretrained", "algorithm.no_latent", "algorithm.gold_alignments",
          "algorithm.dp_dev", "algorithm.final_q_update", "algorithm.replayed_runs", "model.goal_attention",
          "model.goal_match", "model.q_view", "data.object_memory")  # fmt: skip
 STRINGS = ("preset", "device", "model.backbone", "algorithm.policy", "algorithm.hmm", "algorithm.segment_count",
-           "data.domain")
+           "model.q_view_segments", "data.domain")
 
 
 def _get(cfg: Any, dotted: str) -> Any:

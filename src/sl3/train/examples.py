@@ -8,7 +8,7 @@ their given descriptions; unannotated ones get q's labels (paper §3, "Labeling"
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import Any, Callable, Collection, Mapping, Sequence
 
 import torch
 
@@ -16,8 +16,9 @@ from sl3.domain import ActionSpec, Demonstration, ObservationSource, Observation
 from sl3.segment.io import Segmentation
 
 
-# what the agent sees, in words, after each of the given steps of a demonstration (q's `model.q_view`)
-ViewsOf = Callable[[Demonstration, Sequence[int]], list[str | None]]
+# what the agent sees, in words, where each of the given segments (start, end) of a demonstration ends; None
+# for a segment whose view q is not shown (q's `model.q_view`, `model.q_view_segments`)
+ViewsOf = Callable[[Demonstration, Sequence[tuple[int, int]]], list[str | None]]
 
 
 def gold_segmentation(d: Demonstration, with_labels: bool = True) -> Segmentation:
@@ -84,7 +85,7 @@ def proposal_inputs(d: Demonstration, s: Segmentation, views: ViewsOf | None = N
     (what the agent sees where the segment ends) from ``views`` (q with `model.q_view`), else None."""
     specs = d.actions
     spans = s.segments()
-    seen = views(d, [b for _, b in spans]) if views is not None else [None] * len(spans)
+    seen = views(d, spans) if views is not None else [None] * len(spans)
     out = []
     for i, (a, b) in enumerate(spans):
         nxt = specs[spans[i + 1][0] : spans[i + 1][1]] if i + 1 < len(spans) else None
@@ -99,22 +100,38 @@ def proposal_examples(d: Demonstration, s: Segmentation, views: ViewsOf | None =
             for (g, seg, nxt, view), lab in zip(proposal_inputs(d, s, views), s.labels)]
 
 
-def store_views(store: ObservationSource, spec: ObservationSpec) -> ViewsOf:
-    """`ViewsOf` reading the observation after action t-1 (row t of the demo's observations) of `store`,
-    clamped to the last row as `ObservationSource.segment` is (a domain may record none after the last action).
+def store_views(store: ObservationSource, spec: ObservationSpec,
+                only_actions: Collection[str] | None = None) -> ViewsOf:
+    """`ViewsOf` reading the observation after a segment's last action (row `end` of the demo's observations)
+    of `store`, clamped to the last row as `ObservationSource.segment` is (a domain may record none after the
+    last action). With `only_actions`, a segment gets its view only where every one of its actions is named
+    there (`model.q_view_segments=navigation`: the domain's navigation actions), else None.
     Each (episode, step) is described once: the observations do not change during training, and every update
     phase and labelling pass asks again for the same segment ends."""
     seen: dict[tuple[str, int], str | None] = {}
 
-    def views(d: Demonstration, steps: Sequence[int]) -> list[str | None]:
+    def shown(d: Demonstration, a: int, b: int) -> bool:
+        return only_actions is None or all(x.action in only_actions for x in d.actions[a:b])
+
+    def views(d: Demonstration, spans: Sequence[tuple[int, int]]) -> list[str | None]:
+        steps = [b for a, b in spans if shown(d, a, b)]
         new = sorted({t for t in steps if (d.episode_id, t) not in seen})
         if new:
             rows = store.demo(d.episode_id).select(torch.as_tensor(new, dtype=torch.long))
             seen.update(((d.episode_id, t), spec.describe_view(f, m))
                         for t, f, m in zip(new, rows.obs_feats, rows.obs_mask))
-        return [seen[(d.episode_id, t)] for t in steps]
+        return [seen[(d.episode_id, b)] if shown(d, a, b) else None for a, b in spans]
 
     return views
+
+
+def q_views(model: Any, store: ObservationSource, domain: Any) -> ViewsOf | None:
+    """What a q trained under `model` (a `sl3.train.config.ModelConfig`) reads of `store`'s observations:
+    None without `q_view`; with `q_view_segments` "navigation", views of the domain's navigation segments only."""
+    if not model.q_view:
+        return None
+    nav = set(domain.language.navigation_actions) if model.q_view_segments == "navigation" else None
+    return store_views(store, domain.observation_spec, nav)
 
 
 def replayed_examples(d: Demonstration, s: Segmentation, spans: Mapping[int, tuple[str, int]]) -> list[SegmentExample]:

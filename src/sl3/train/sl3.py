@@ -38,9 +38,9 @@ from sl3.train.examples import (
     plan_example,
     ViewsOf,
     proposal_examples,
+    q_views,
     relabel,
     segment_examples,
-    store_views,
 )
 from sl3.train.fit import FitSettings, fit
 from sl3.train.label_quality import label_quality
@@ -197,9 +197,7 @@ class SL3Trainer(SegmentPhase, ExtraExamples):
     def q_views(self) -> ViewsOf | None:
         """What q reads of the observations (`model.q_view`): the view where each segment ends; else None.
         One reader for the run, so that each segment end is described once."""
-        if not self.cfg.model.q_view:
-            return None
-        return store_views(self.data.store, self.data.domain.observation_spec)
+        return q_views(self.cfg.model, self.data.store, self.data.domain)
 
     def update_demos(self, pool: Sequence[Demonstration]) -> list[Demonstration]:
         if self.cfg.algorithm.no_latent:
