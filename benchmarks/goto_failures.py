@@ -8,7 +8,7 @@ it records how the rollout ended (success / STOP / refusal limit / step limit) a
 navigation actions from the agent's pose to the subgoal's target pose: at the start, at best during the
 rollout, at the end; and whether the next subgoal's object was in view at the end.
 
-usage: python benchmarks/goto_failures.py --run RUN [--limit 150] [--json]
+usage: python benchmarks/goto_failures.py --run RUN [--limit 150] [--stop-gate] [--until step|plan] [--json]
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import torch
 from sl3.alfred.paths import resolve_data_dir
 from sl3.domain.registry import make as make_domain
 from sl3.evaluate.agent import run_executor
+from sl3.evaluate.online import continue_plan
 from sl3.evaluate.runner import load_agent
 from sl3.sim.geometry import AgentPose
 from sl3.sim.planner import successors
@@ -67,7 +68,7 @@ def dev_trajectories(domain: Any, run: str, limit: int) -> list[Any]:
     return demos if limit >= len(demos) else [demos[round(i * len(demos) / limit)] for i in range(limit)]
 
 
-def diagnose(run: str, data: str | None, limit: int, stop_gate: bool = False) -> dict[str, Any]:
+def diagnose(run: str, data: str | None, limit: int, stop_gate: bool = False, until: str = "step") -> dict[str, Any]:
     agent, cfg = load_agent(run, data=data)
     agent.stop_gate = stop_gate
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(data))
@@ -97,11 +98,14 @@ def diagnose(run: str, data: str | None, limit: int, stop_gate: bool = False) ->
 
             desc = agent.step_description(d, k)
             state = agent.policy.start_executor(desc, None, ())
-            roll, _ = run_executor(agent.executor, env, obs, desc, 100, on_step=check, max_fails=10, state=state,
-                                   grounded=agent.grounded, stop_in_view=agent.stop_classes(desc))
+            roll, obs = run_executor(agent.executor, env, obs, desc, 100, on_step=check, max_fails=10, state=state,
+                                     grounded=agent.grounded, stop_in_view=agent.stop_classes(desc))
+            first_ok = track["ok"]
+            if until == "plan" and not first_ok:
+                roll = continue_plan(agent, env, obs, d, [*d.descriptions[:k], desc], roll, 100, 10, check)
             end = dist.get(env.world.pose, FAR)
-            ended = ("success" if track["ok"] else "STOP" if roll.stopped else
-                     "refusal limit" if roll.failed >= 10 else "step limit")
+            ended = ("success" if first_ok else "success on a later step" if track["ok"] else
+                     "STOP" if roll.stopped else "refusal limit" if roll.failed >= 10 else "step limit")
             rows.append({"ended": ended, "start": start, "best": min(track["best"], end), "end": end,
                          "expert_steps": cuts[k + 1] - cuts[k] if k + 1 < len(cuts) else None,
                          "steps": roll.steps, "refused": roll.failed, "description": desc})
@@ -112,8 +116,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     def med(xs: list[float]) -> float | None:
         return statistics.median(xs) if xs else None
 
-    fails = [r for r in rows if r["ended"] != "success"]
-    return {"subtasks": len(rows), "success": sum(r["ended"] == "success" for r in rows),
+    fails = [r for r in rows if not r["ended"].startswith("success")]
+    return {"subtasks": len(rows), "success": sum(r["ended"].startswith("success") for r in rows),
             "ended": dict(Counter(r["ended"] for r in rows).most_common()),
             "failed_median": {k: med([r[k] for r in fails if r[k] is not None])
                               for k in ("start", "best", "end", "expert_steps", "steps", "refused")},
@@ -129,10 +133,13 @@ def main() -> None:
     ap.add_argument("--data", default=None)
     ap.add_argument("--limit", type=int, default=150, help="dev trajectories, evenly spaced")
     ap.add_argument("--stop-gate", action="store_true", help="pi_E may STOP a Go-to step only with its target in view")
+    ap.add_argument("--until", choices=["step", "plan"], default="step",
+                    help="end each rollout at pi_E's first STOP, or go on with pi_C's next steps (sl3 evaluate "
+                         "--online-until)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with torch.no_grad():
-        out = diagnose(args.run, str(resolve_data_dir(args.data)), args.limit, args.stop_gate)
+        out = diagnose(args.run, str(resolve_data_dir(args.data)), args.limit, args.stop_gate, args.until)
     if args.json:
         print(json.dumps(out, indent=1))
         return

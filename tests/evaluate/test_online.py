@@ -105,6 +105,47 @@ def test_useless_policy_fails_and_alfreds_fail_limit_ends_episodes(setting: tupl
     assert not ep["success"] and ep["steps"] == 100 * d.num_segments == ep["failed_actions"]
 
 
+class LateExecutor:
+    """pi_E stand-in that STOPs at once on the step it is first given, then, given the plan's next step, does
+    the missed step's expert actions before that step's own."""
+
+    def __init__(self, segments: list[list[Any]]) -> None:
+        self.segments = segments
+        self.missed: int | None = None
+
+    def start(self, description: str) -> list[Any]:
+        j = int(description)
+        if self.missed == j - 1:
+            self.missed = None
+            return [*self.segments[j - 1], *self.segments[j]]
+        self.missed = j
+        return []
+
+    step = ExpertExecutor.step
+
+
+def test_until_plan_lets_the_agent_go_on_past_pi_Es_stop(setting: tuple[Any, list[Any]]) -> None:
+    env, demos = setting
+    for d in demos:
+        n = len(d.trajectory.subgoals)
+        agent = Agent(SL3Policy(controller=ScriptController(d.num_segments), executor=LateExecutor(_segments(d))))
+        step = online_subtasks(agent, env, [d], max_steps=100)
+        if step["skipped_expert_prefix_failed"]:
+            continue
+        plan = online_subtasks(agent, env, [d], max_steps=400, until="plan")
+        assert step["mean"]["rate"] == 0.0 and step["until"] == "step"  # pi_E's STOP ends every rollout at once
+        # going on, pi_C's next step does the missed one; the last subtask's plan has nothing after it
+        assert plan["until"] == "plan" and round(plan["mean"]["rate"] * plan["mean"]["n"]) == n - 1
+        break
+    else:
+        pytest.fail("no demo replays")
+    # max_steps counts the whole rollout: with one action only the one-action subtasks can be done late
+    tight = online_subtasks(agent, env, [d], max_steps=1, until="plan")
+    assert round(tight["mean"]["rate"] * tight["mean"]["n"]) == sum(len(x) == 1 for x in _segments(d)[: n - 1])
+    with pytest.raises(ValueError, match="until"):
+        online_subtasks(agent, env, [d], until="task")
+
+
 def test_run_executor_stops_at_the_fail_limit(setting: tuple[Any, list[Any]]) -> None:
     env, demos = setting
     obs, _ = env.reset(options={"trajectory": demos[0].trajectory})

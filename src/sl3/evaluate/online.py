@@ -17,32 +17,40 @@ against a wall or retrying an impossible interaction ends its episode instead of
 from __future__ import annotations
 
 import sys
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from tqdm.auto import tqdm
 
 from sl3.alfred.demos import Demonstration
 from sl3.alfred.records import Trajectory
 from sl3.domain import Observations
-from sl3.evaluate.agent import Agent, expert_observations, run_executor
+from sl3.evaluate.agent import Agent, Rollout, expert_observations, run_executor
 from sl3.evaluate.metrics import summarise_by_type
 
-from sl3.evaluate.ladder import MAX_FAILS
+from sl3.evaluate.ladder import MAX_FAILS, MAX_PLAN_LEN
 from sl3.evaluate.planner_steps import planner_goto
 
 
+UNTIL = ("step", "plan")
+
+
 def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_steps: int = 100,
-                    max_fails: int | None = MAX_FAILS, goto_rule: str = "alfred") -> dict[str, Any]:
+                    max_fails: int | None = MAX_FAILS, goto_rule: str = "alfred", until: str = "step"
+                    ) -> dict[str, Any]:
     """Table 2a's protocol. goto_rule: "alfred" scores GotoLocation with ALFRED's own test (the next
     subgoal's object visible, within 2 actions of the planner's target pose), "visible" with any instance
     of the target class in view, which an agent that does nothing meets for 23% of valid_seen's GoTo
-    subtasks (docs/evaluation.md)."""
+    subtasks (docs/evaluation.md). until: where a hierarchical agent's rollout ends, "step" at pi_E's first
+    STOP, "plan" where the agent itself would stop (`continue_plan`); max_steps and max_fails count over the
+    whole rollout either way."""
     from sl3.sim.tasks import alfred_goto_satisfied, subgoal_satisfied
 
     from sl3.errors import UsageError
 
     if goto_rule not in ("alfred", "visible"):
         raise ValueError(f"goto_rule must be 'alfred' or 'visible', got {goto_rule!r}")
+    if until not in UNTIL:
+        raise ValueError(f"until must be one of {UNTIL}, got {until!r}")
 
     def satisfied(d: Demonstration, k: int) -> bool:
         sg = d.trajectory.subgoals[k]
@@ -79,13 +87,52 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
 
             prefix = (Observations.stack(seen[:cuts[k]]), d.actions[:cuts[k]]) if seen and cuts[k] else (None, ())
             state = agent.policy.start_executor(desc, *prefix)
-            run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails, state=state,
-                         grounded=agent.grounded, stop_in_view=agent.stop_classes(desc))
+            first, obs = run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails,
+                                      state=state, grounded=agent.grounded, stop_in_view=agent.stop_classes(desc))
+            if until == "plan" and not reached["ok"]:
+                continue_plan(agent, env, obs, d, [*d.descriptions[:k], desc], first, max_steps, max_fails, check)
             results.append((sg.action, reached["ok"]))
     out = summarise_by_type(results)
     out["skipped_expert_prefix_failed"] = skipped
-    out["max_steps"], out["max_fails"], out["goto_rule"] = max_steps, max_fails, goto_rule
+    out["max_steps"], out["max_fails"], out["goto_rule"], out["until"] = max_steps, max_fails, goto_rule, until
     return out
+
+
+def continue_plan(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstration, plan: list[str], first: Rollout,
+                  max_steps: int, max_fails: int | None, on_step: Callable[[dict[str, Any]], bool]) -> Rollout:
+    """After pi_E's STOP on the last step of `plan` (the gold steps before subtask k, then the agent's step
+    k), the agent goes on as in its own episode: pi_C's next step on its plan so far (with
+    `descriptions="gold"`, the next human step), executed by pi_E, until the plan ends, a planner step
+    (the planner belongs to the end-to-end protocol), `max_steps` actions or `max_fails` refusals counted
+    from the subtask's start, or `on_step` holding.
+
+    This is the end of ALFRED's subgoal evaluation loop (its eval_subgoals acts until the model's own STOP
+    or a limit, checking the subgoal after every action), and the one the flat baselines already get: their
+    one step is the whole task, so their rollout goes on past the subtask's end (docs/evaluation.md,
+    "Online subtasks"). A hierarchical agent's own STOP is its controller's end of plan; pi_E's STOP only
+    hands control back to pi_C (paper §2).
+
+    Returns the whole rollout from the subtask's start: every action, every refusal, and `stopped` where
+    the last step executed ended with pi_E's STOP (the plan ran out or reached a planner step)."""
+    rollout, acts = first, list(first.actions)
+    fails = first.failed
+    for _ in range(MAX_PLAN_LEN if not agent.policy.flat else 0):
+        if not rollout.stopped or len(acts) >= max_steps or (max_fails is not None and fails >= max_fails):
+            break
+        if agent.descriptions == "gold":
+            nxt = agent.policy.gold_description(d, len(plan)) if len(plan) < len(d.descriptions) else None
+        else:
+            nxt = agent.policy.next_description(d.goal, plan)
+        if nxt is None or agent.is_planner_step(nxt):
+            break
+        plan.append(nxt)
+        rollout, obs = run_executor(agent.executor, env, obs, nxt, max_steps - len(acts), on_step=on_step,
+                                    max_fails=None if max_fails is None else max_fails - fails,
+                                    state=agent.policy.start_executor(nxt), grounded=agent.grounded,
+                                    stop_in_view=agent.stop_classes(nxt))
+        acts += rollout.actions
+        fails += rollout.failed
+    return Rollout(acts, fails, rollout.stopped, len(acts))
 
 
 def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals: Sequence[str],
