@@ -129,10 +129,10 @@ def test_until_plan_lets_the_agent_go_on_past_pi_Es_stop(setting: tuple[Any, lis
     for d in demos:
         n = len(d.trajectory.subgoals)
         agent = Agent(SL3Policy(controller=ScriptController(d.num_segments), executor=LateExecutor(_segments(d))))
-        step = online_subtasks(agent, env, [d], max_steps=100)
+        step = online_subtasks(agent, env, [d], max_steps=100, until="step")
         if step["skipped_expert_prefix_failed"]:
             continue
-        plan = online_subtasks(agent, env, [d], max_steps=400, until="plan")
+        plan = online_subtasks(agent, env, [d], max_steps=400)  # the default
         assert step["mean"]["rate"] == 0.0 and step["until"] == "step"  # pi_E's STOP ends every rollout at once
         # going on, pi_C's next step does the missed one; the last subtask's plan has nothing after it
         assert plan["until"] == "plan" and round(plan["mean"]["rate"] * plan["mean"]["n"]) == n - 1

@@ -54,6 +54,9 @@ def test_controller_overfits_20_plans():
     assert c.plans(goals) == want
     assert c.plans(goals[:4], beam_size=3) == want[:4]  # step-by-step path, each step a beam search
     assert c.next_descriptions(goals[:2], [want[0][:2], want[1]]) == [want[0][2], END_OF_PLAN]
+    # a plan so far with no room for another step within max_plan_tokens ends; the others decode as before
+    full = want[0][:2] * (c.config.max_plan_tokens // 6)
+    assert c.next_descriptions([goals[0], goals[0]], [full, want[0][:2]]) == [END_OF_PLAN, want[0][2]]
 
 
 def test_proposal_overfits_20_segments():

@@ -37,10 +37,10 @@ def register(sub: Any) -> None:
     ev.add_argument("--stop-gate", action="store_true",
                     help="online, let pi_E end a 'Go to the X' step only where an X is in view (sl3.sim.grounding; "
                          "default: STOP whenever pi_E chooses it)")
-    ev.add_argument("--online-until", choices=["step", "plan"], default="step",
-                    help="where an online subtask's rollout ends: at pi_E's first STOP (step, default) or where the "
-                         "agent itself stops, pi_C going on with its next steps (plan: ALFRED's subgoal loop, and "
-                         "what a flat baseline's rollout already does)")
+    ev.add_argument("--online-until", choices=["plan", "step"], default="plan",
+                    help="where an online subtask's rollout ends: where the agent itself stops, pi_C going on with "
+                         "its next steps after pi_E's STOP (plan, default: ALFRED's subgoal loop, and what a flat "
+                         "baseline's rollout does) or at pi_E's first STOP (step)")
     ev.add_argument("--out", metavar="PATH", type=out_file, help="also write the JSON result here (a file)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_evaluate)

@@ -35,14 +35,14 @@ UNTIL = ("step", "plan")
 
 
 def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_steps: int = 100,
-                    max_fails: int | None = MAX_FAILS, goto_rule: str = "alfred", until: str = "step"
+                    max_fails: int | None = MAX_FAILS, goto_rule: str = "alfred", until: str = "plan"
                     ) -> dict[str, Any]:
     """Table 2a's protocol. goto_rule: "alfred" scores GotoLocation with ALFRED's own test (the next
     subgoal's object visible, within 2 actions of the planner's target pose), "visible" with any instance
     of the target class in view, which an agent that does nothing meets for 23% of valid_seen's GoTo
-    subtasks (docs/evaluation.md). until: where a hierarchical agent's rollout ends, "step" at pi_E's first
-    STOP, "plan" where the agent itself would stop (`continue_plan`); max_steps and max_fails count over the
-    whole rollout either way."""
+    subtasks (docs/evaluation.md). until: where a hierarchical agent's rollout ends, "plan" (the default)
+    where the agent itself stops (`continue_plan`), "step" at pi_E's first STOP; max_steps and max_fails
+    count over the whole rollout either way."""
     from sl3.sim.tasks import alfred_goto_satisfied, subgoal_satisfied
 
     from sl3.errors import UsageError
@@ -116,7 +116,7 @@ def continue_plan(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstration,
     the last step executed ended with pi_E's STOP (the plan ran out or reached a planner step)."""
     rollout, acts = first, list(first.actions)
     fails = first.failed
-    for _ in range(MAX_PLAN_LEN if not agent.policy.flat else 0):
+    for _ in range(0 if agent.policy.flat else MAX_PLAN_LEN - len(plan)):  # as an end-to-end plan: 20 steps
         if not rollout.stopped or len(acts) >= max_steps or (max_fails is not None and fails >= max_fails):
             break
         if agent.descriptions == "gold":

@@ -77,14 +77,14 @@ def evaluate_run(run_dir: Path, split: str = "valid_seen", data: str | None = No
                  sections: Sequence[str] = SECTIONS, all_annotations: bool = False,
                  max_subtask_steps: int = 100, max_fails: int | None = MAX_FAILS,
                  goto_rule: str = "alfred", descriptions: str = "controller", grounded: bool = True,
-                 stop_gate: bool = False, online_until: str = "step") -> dict[str, Any]:
+                 stop_gate: bool = False, online_until: str = "plan") -> dict[str, Any]:
     """Every section of `sl3 evaluate` for one run. max_fails: ALFRED's refused-action limit per episode
     (None: off); goto_rule: how online GoTo subtasks are scored; see `sl3.evaluate.online`; descriptions:
     what pi_E executes in the offline and online subtask protocols, pi_C's step ("controller") or the human
     one ("gold"); grounded: pi_E acts only on what is in view (sl3.sim.grounding; False for the ablation);
     stop_gate: pi_E ends a navigation step only where its target is in view (`Agent.stop_gate`); online_until:
-    where an online subtask's rollout ends, pi_E's first STOP ("step") or the agent's end of plan ("plan",
-    `sl3.evaluate.online.continue_plan`)."""
+    where an online subtask's rollout ends, the agent's end of plan ("plan", the default,
+    `sl3.evaluate.online.continue_plan`) or pi_E's first STOP ("step")."""
     with torch.no_grad():
         return _evaluate(run_dir, split, data, limit, sections, all_annotations, max_subtask_steps, max_fails,
                          goto_rule, descriptions, grounded, stop_gate, online_until)
@@ -93,7 +93,7 @@ def evaluate_run(run_dir: Path, split: str = "valid_seen", data: str | None = No
 def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, sections: Sequence[str],
               all_annotations: bool, max_subtask_steps: int, max_fails: int | None,
               goto_rule: str, descriptions: str, grounded: bool = True, stop_gate: bool = False,
-              online_until: str = "step") -> dict[str, Any]:
+              online_until: str = "plan") -> dict[str, Any]:
     data_dir = resolve_data_dir(data)
     agent, cfg = load_agent(run_dir, data=data)
     agent = Agent(agent.policy, descriptions=descriptions, grounded=grounded, stop_gate=stop_gate)

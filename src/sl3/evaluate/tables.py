@@ -89,6 +89,13 @@ def counts_row(res: dict[str, Any] | None) -> str:
     return ", ".join(f"{c} {res['by_type'][c]['n']}" for c in COLUMNS if c in res["by_type"])
 
 
+UNTIL_NOTE = {
+    "step": "Each rollout ended at pi_E's first STOP (`--online-until step`).",
+    "plan": "Each rollout went on past pi_E's STOP with pi_C's next steps until the plan ended or a limit "
+            "(`--online-until plan`, ALFRED's subgoal loop; a flat baseline's rollout is the whole task either way).",
+}
+
+
 def render_evaluation(r: dict[str, Any]) -> str:
     out = [f"# {r['variant']} run {r['run']} on {r['split']} ({r['trajectories']} trajectories, "
            f"{r['demonstrations']} demonstrations)", ""]
@@ -96,7 +103,8 @@ def render_evaluation(r: dict[str, Any]) -> str:
         if key in r and "mean" in r[key]:
             out += [f"## {title}", md_table(SUBTASK_HEADER, [subtask_row(r["variant"], r[key])]), "",
                     f"Avg (mean of the per-type rates) {pct(avg_rate(r[key]['by_type']))}; pooled "
-                    f"{pct(r[key]['mean'])}; 95% intervals.", f"Subtasks per type: {counts_row(r[key])}.", ""]
+                    f"{pct(r[key]['mean'])}; 95% intervals.", f"Subtasks per type: {counts_row(r[key])}.",
+                    *([UNTIL_NOTE[r[key]["until"]]] if r[key].get("until") in UNTIL_NOTE else []), ""]
     if "plan" in r:
         p = r["plan"]
         if "step" in p:

@@ -81,18 +81,26 @@ class Controller(Seq2SeqModel):
     def next_descriptions(
         self, goals: Sequence[str], previous: Sequence[Sequence[str]], beam_size: int = 1
     ) -> list[str]:
-        """The next description for each (goal, descriptions so far); END_OF_PLAN ('') ends the plan."""
+        """The next description for each (goal, descriptions so far); END_OF_PLAN ('') ends the plan, and
+        so does a plan so far with no room left for a whole step within `max_plan_tokens` (the budget
+        `plans` decodes whole plans in; beyond it a long plan would run past the backbone's positions)."""
         if not goals:
             return []
         prefixes = [[t for d in p for t in self.description_ids(d)] for p in previous]
-        rows = self.generate_ids(
-            self.encode_sources(goals),
-            beam_size,
-            self.config.max_target_len,
-            prefixes=prefixes,
-            stop_ids=(self.sep_id, self.tokenizer.eos_id),
-        )
-        return [self._text(ids) for ids, _ in rows]
+        room = [len(p) + self.config.max_target_len <= self.config.max_plan_tokens for p in prefixes]
+        out = [END_OF_PLAN] * len(goals)
+        keep = [i for i, ok in enumerate(room) if ok]
+        if keep:
+            rows = self.generate_ids(
+                self.encode_sources([goals[i] for i in keep]),
+                beam_size,
+                self.config.max_target_len,
+                prefixes=[prefixes[i] for i in keep],
+                stop_ids=(self.sep_id, self.tokenizer.eos_id),
+            )
+            for i, (ids, _) in zip(keep, rows):
+                out[i] = self._text(ids)
+        return out
 
     def plans(self, goals: Sequence[str], beam_size: int = 1, max_len: int | None = None) -> list[list[str]]:
         """Argmax plans, at most max_len (config.max_plan_len) descriptions each.
