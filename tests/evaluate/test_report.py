@@ -76,3 +76,30 @@ def test_old_evaluations_without_intervals_get_them() -> None:
     assert with_ci({"rate": 0.5, "n": 80, "types": 8}).get("ci95") is None
     assert with_ci({"rate": 0.5, "n": 80, "spread": 0.1}).get("ci95") is None
     assert pct(None) == "–" and pct({"rate": None, "n": 0}) == "–"
+
+
+def test_an_evaluation_cache_of_another_online_protocol_is_not_reused(tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+
+    import sl3.evaluate.runner as runner
+    import sl3.train.run_files as run_files
+    from sl3.evaluate.report import evaluate_variant
+
+    calls: list[str] = []
+
+    def fake_evaluate(run_dir, split, data, limit, sections):  # noqa: ANN001, ANN202
+        calls.append(str(run_dir))
+        return {**_evaluation(7), "online": {**_section(7, 12), "until": runner.ONLINE_UNTIL}}
+
+    monkeypatch.setattr(runner, "evaluate_run", fake_evaluate)
+    monkeypatch.setattr(run_files, "models_fingerprint", lambda run_dir: "fp")
+    cache = tmp_path / "eval" / "sl3-10.json"
+    cache.parent.mkdir()
+    # written before the online protocol was part of the cache's key (its online rollouts ended at pi_E's STOP)
+    cache.write_text(json.dumps({**_evaluation(3), "made_of": {"models": "fp", "limit": 60,
+                                                                "sections": ["online"]}}))
+    res = evaluate_variant(tmp_path / "run", tmp_path, "sl3-10", "valid_seen", None, 60, ("online",))
+    assert calls == [str(tmp_path / "run")] and res["made_of"]["online_until"] == runner.ONLINE_UNTIL == "plan"
+    again = evaluate_variant(tmp_path / "run", tmp_path, "sl3-10", "valid_seen", None, 60, ("online",))
+    assert len(calls) == 1 and again == json.loads(cache.read_text())  # the new cache is reused

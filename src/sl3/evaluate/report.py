@@ -108,13 +108,14 @@ def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: in
 
 def evaluate_variant(run_dir: Path, out: Path, key: str, split: str, data: str | None, limit: int | None,
                      sections: tuple[str, ...]) -> dict[str, Any]:
-    from sl3.evaluate.runner import evaluate_run
+    from sl3.evaluate.runner import ONLINE_UNTIL, evaluate_run
 
     from sl3.evaluate.report_inputs import made_sections
     from sl3.train.run_files import models_fingerprint
 
     path = out / "eval" / f"{key}.json"
-    made_of = {"models": models_fingerprint(run_dir), "limit": limit}
+    # the online protocol too: a cache from before `--online-until plan` became the default is not reused
+    made_of = {"models": models_fingerprint(run_dir), "limit": limit, "online_until": ONLINE_UNTIL}
     if path.exists():
         res = json.loads(path.read_text())
         had = res.get("made_of") if isinstance(res.get("made_of"), dict) else {}

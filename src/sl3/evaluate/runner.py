@@ -27,6 +27,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+# where an online subtask's rollout ends by default (sl3.evaluate.online.continue_plan; docs/evaluation.md)
+ONLINE_UNTIL = "plan"
 SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner", "ladder")
 
 
@@ -77,7 +79,7 @@ def evaluate_run(run_dir: Path, split: str = "valid_seen", data: str | None = No
                  sections: Sequence[str] = SECTIONS, all_annotations: bool = False,
                  max_subtask_steps: int = 100, max_fails: int | None = MAX_FAILS,
                  goto_rule: str = "alfred", descriptions: str = "controller", grounded: bool = True,
-                 stop_gate: bool = False, online_until: str = "plan") -> dict[str, Any]:
+                 stop_gate: bool = False, online_until: str = ONLINE_UNTIL) -> dict[str, Any]:
     """Every section of `sl3 evaluate` for one run. max_fails: ALFRED's refused-action limit per episode
     (None: off); goto_rule: how online GoTo subtasks are scored; see `sl3.evaluate.online`; descriptions:
     what pi_E executes in the offline and online subtask protocols, pi_C's step ("controller") or the human
@@ -93,7 +95,7 @@ def evaluate_run(run_dir: Path, split: str = "valid_seen", data: str | None = No
 def _evaluate(run_dir: Path, split: str, data: str | None, limit: int | None, sections: Sequence[str],
               all_annotations: bool, max_subtask_steps: int, max_fails: int | None,
               goto_rule: str, descriptions: str, grounded: bool = True, stop_gate: bool = False,
-              online_until: str = "plan") -> dict[str, Any]:
+              online_until: str = ONLINE_UNTIL) -> dict[str, Any]:
     data_dir = resolve_data_dir(data)
     agent, cfg = load_agent(run_dir, data=data)
     agent = Agent(agent.policy, descriptions=descriptions, grounded=grounded, stop_gate=stop_gate)
