@@ -103,3 +103,14 @@ def test_an_evaluation_cache_of_another_online_protocol_is_not_reused(tmp_path: 
     assert calls == [str(tmp_path / "run")] and res["made_of"]["online_until"] == runner.ONLINE_UNTIL == "plan"
     again = evaluate_variant(tmp_path / "run", tmp_path, "sl3-10", "valid_seen", None, 60, ("online",))
     assert len(calls) == 1 and again == json.loads(cache.read_text())  # the new cache is reused
+
+
+def test_table_2a_says_where_the_online_rollouts_ended(tmp_path: Path) -> None:
+    from sl3.evaluate.tables import UNTIL_NOTE
+
+    for until in ("plan", "step"):
+        ev = _evaluation(6)
+        ev["online"] = {**ev["online"], "until": until}
+        report = write_report(tmp_path, "quick", "valid_seen", {"(SL)^3 (10%)": [ev]}, {}, {}, {}, 1.0, 1).read_text()
+        block = report.split("## Table 2a")[1].split("\n## ")[0]
+        assert UNTIL_NOTE[until] in block and f"--online-until {until}" in block

@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from sl3.evaluate import paper
-from sl3.evaluate.tables import COLUMNS, FULL_HEADER, avg_rate, counts_row, ladder_table, md_table, pct, subtask_row_full
+from sl3.evaluate.tables import (COLUMNS, FULL_HEADER, UNTIL_NOTE, avg_rate, counts_row, ladder_table, md_table, pct,
+                                 subtask_row_full)
 from sl3.policies import policy_class
 from sl3.train.checkpoint import RunState, read_metrics
 from sl3.train.config import TrainConfig
@@ -238,6 +239,9 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
               md_table(FULL_HEADER, rows), ""]
     n_line = counts_row(any_res.get("online"))
     lines += [f"Subtask episodes per type: {n_line}.", ""]
+    until = (any_res.get("online") or {}).get("until")
+    if until in UNTIL_NOTE:
+        lines += [UNTIL_NOTE[until], ""]
     # Table 2b
     rows = []
     for name, res in first.items():
