@@ -114,6 +114,15 @@ class Agent:
             return self.policy.gold_description(demo, k)
         return self.first_description(demo.goal, demo.descriptions[:k])
 
+    def next_description(self, demo: Any, plan: Sequence[str]) -> str | None:
+        """The step after `plan` when the agent goes on by itself past a teacher-forced step (the online
+        protocol's `continue_plan`): pi_C's next step on `plan`, or with `descriptions="gold"` the next human
+        step; None when the plan has ended."""
+        if self.descriptions == "gold":
+            k = len(plan)
+            return self.policy.gold_description(demo, k) if k < len(demo.descriptions) else None
+        return self.policy.next_description(demo.goal, plan)
+
     def stop_classes(self, description: str) -> tuple[str, ...]:
         """The classes one of which must be in view before pi_E may STOP on `description` (`stop_gate`):
         a navigation step's target and its alternatives (sl3.alfred.skills); () for any other step."""

@@ -32,11 +32,12 @@ from sl3.evaluate.planner_steps import planner_goto
 
 
 UNTIL = ("step", "plan")
+ONLINE_UNTIL = "plan"  # where a rollout ends by default (`continue_plan`; docs/evaluation.md)
 
 
 def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_steps: int = 100,
-                    max_fails: int | None = MAX_FAILS, goto_rule: str = "alfred", until: str = "plan"
-                    ) -> dict[str, Any]:
+                    max_fails: int | None = MAX_FAILS, goto_rule: str = "alfred",
+                    until: str = ONLINE_UNTIL) -> dict[str, Any]:
     """Table 2a's protocol. goto_rule: "alfred" scores GotoLocation with ALFRED's own test (the next
     subgoal's object visible, within 2 actions of the planner's target pose), "visible" with any instance
     of the target class in view, which an agent that does nothing meets for 23% of valid_seen's GoTo
@@ -119,10 +120,7 @@ def continue_plan(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstration,
     for _ in range(0 if agent.policy.flat else MAX_PLAN_LEN - len(plan)):  # as an end-to-end plan: 20 steps
         if not rollout.stopped or len(acts) >= max_steps or (max_fails is not None and fails >= max_fails):
             break
-        if agent.descriptions == "gold":
-            nxt = agent.policy.gold_description(d, len(plan)) if len(plan) < len(d.descriptions) else None
-        else:
-            nxt = agent.policy.next_description(d.goal, plan)
+        nxt = agent.next_description(d, plan)
         if nxt is None or agent.is_planner_step(nxt):
             break
         plan.append(nxt)

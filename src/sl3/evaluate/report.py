@@ -109,7 +109,8 @@ def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: in
 
 def evaluate_variant(run_dir: Path, out: Path, key: str, split: str, data: str | None, limit: int | None,
                      sections: tuple[str, ...]) -> dict[str, Any]:
-    from sl3.evaluate.runner import ONLINE_UNTIL, evaluate_run
+    from sl3.evaluate.online import ONLINE_UNTIL
+    from sl3.evaluate.runner import evaluate_run
 
     from sl3.evaluate.report_inputs import made_sections
     from sl3.train.run_files import models_fingerprint

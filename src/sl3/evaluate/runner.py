@@ -17,7 +17,7 @@ from sl3.alfred.paths import resolve_data_dir
 from sl3.errors import UsageError
 from sl3.io import cache_dir
 from sl3.evaluate.agent import Agent
-from sl3.evaluate.online import MAX_FAILS
+from sl3.evaluate.online import MAX_FAILS, ONLINE_UNTIL
 from sl3.train.config import TrainConfig
 from sl3.domain.registry import make as make_domain
 from sl3.policies import policy_class
@@ -27,8 +27,6 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-# where an online subtask's rollout ends by default (sl3.evaluate.online.continue_plan; docs/evaluation.md)
-ONLINE_UNTIL = "plan"
 SECTIONS = ("offline", "plan", "segmentation", "online", "end_to_end", "end_to_end_planner", "ladder")
 
 

@@ -114,13 +114,13 @@ def store_views(store: ObservationSource, spec: ObservationSpec,
         return only_actions is None or all(x.action in only_actions for x in d.actions[a:b])
 
     def views(d: Demonstration, spans: Sequence[tuple[int, int]]) -> list[str | None]:
-        steps = [b for a, b in spans if shown(d, a, b)]
-        new = sorted({t for t in steps if (d.episode_id, t) not in seen})
+        ends = [b if shown(d, a, b) else None for a, b in spans]
+        new = sorted({t for t in ends if t is not None and (d.episode_id, t) not in seen})
         if new:
             rows = store.demo(d.episode_id).select(torch.as_tensor(new, dtype=torch.long))
             seen.update(((d.episode_id, t), spec.describe_view(f, m))
                         for t, f, m in zip(new, rows.obs_feats, rows.obs_mask))
-        return [seen[(d.episode_id, b)] if shown(d, a, b) else None for a, b in spans]
+        return [None if t is None else seen[(d.episode_id, t)] for t in ends]
 
     return views
 
