@@ -1,4 +1,11 @@
-"""Shared fixtures: the real ALFRED data directory and small slices of it."""
+"""Shared fixtures: the small ALFRED data directory in the repository, the full splits when present, and small
+slices of them.
+
+Every test runs on `tests/fixtures/alfred` (a few floor plans of real ALFRED data, made by
+tests/fixtures/make_alfred_fixture.py) unless it asks for `full_data`: then it runs on the full splits where sl3
+finds them ($SL3_DATA, else ../shared/data/alfred, else the user data directory that `sl3 data fetch` writes) and
+is skipped, with one line naming `sl3 data fetch`, where they are absent. For the test process $SL3_DATA names
+the fixture, so that code which looks data up by itself reads the same small directory on every machine."""
 
 from __future__ import annotations
 
@@ -9,42 +16,55 @@ from pathlib import Path
 
 import pytest
 
-from sl3.alfred.paths import default_data_dir
+from sl3.alfred.paths import ENV_VAR, find_data_dir
 
-# the same order as the commands' own lookup: $SL3_DATA, else ../shared/data/alfred beside the repository
-DATA = Path(os.environ["SL3_DATA"]).expanduser() if os.environ.get("SL3_DATA") else default_data_dir()
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "alfred"
+# looked up before the test process points $SL3_DATA at the fixture: the user's own full data, if any
+_FOUND = find_data_dir(None)
+FULL: Path | None = _FOUND.path if _FOUND is not None and (_FOUND.path / "train.jsonl.gz").exists() else None
+os.environ[ENV_VAR] = str(FIXTURE)
+NO_FULL_DATA = ("needs the full ALFRED splits, not found ($SL3_DATA, ../shared/data/alfred, user data dir): "
+                "get them with `sl3 data fetch`")
 
 
 def pytest_report_header(config: pytest.Config) -> str:
-    return f"sl3 data: {DATA} ({'found' if DATA.is_dir() else 'MISSING'})"
+    full = f"{FULL} ({_FOUND.why})" if FULL is not None and _FOUND is not None else "absent (tests that need it skip)"
+    return f"sl3 data: fixture {FIXTURE}; full splits: {full}"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    # a test that asks for the full splits carries the marker, so `-m "not full_data"` selects the rest
+    for item in items:
+        if {"full_data", "train_full"} & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.full_data)
+
+
+@pytest.fixture(scope="session")
+def full_data() -> Path:
+    """The full ALFRED splits (train 6,574 and valid_seen 251 trajectories); skips the test when absent."""
+    if FULL is None:
+        pytest.skip(NO_FULL_DATA)
+    return FULL
 
 
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
-    if not (DATA / "train.jsonl.gz").exists():
-        pytest.fail(f"ALFRED data not found at {DATA} (set SL3_DATA to a data directory in sl3's compact form)")
-    return DATA
+    """The fixture data directory: real ALFRED trajectories of six floor plans, in sl3's compact form."""
+    return FIXTURE
 
 
 @pytest.fixture(scope="session")
 def train_lines(data_dir: Path) -> list[str]:
-    """60 raw lines of train.jsonl.gz, every 110th (the file is grouped by task type, so this covers all 7),
-    for crafting small data directories."""
-    out = []
+    """The raw lines of the fixture's train.jsonl.gz (all 7 task types), for crafting small data directories."""
     with gzip.open(data_dir / "train.jsonl.gz", "rt") as f:
-        for i, line in enumerate(f):
-            if i % 110 == 0:
-                out.append(line)
-            if len(out) == 60:
-                break
-    return out
+        return f.readlines()
 
 
 @pytest.fixture(scope="session")
-def train_full(data_dir: Path):
+def train_full(full_data: Path):
     from sl3.alfred.data import load_split
 
-    return load_split(data_dir, "train")
+    return load_split(full_data, "train")
 
 
 def write_split(tmp: Path, split: str, objs_or_lines: list, data_dir: Path | None = None) -> Path:
@@ -79,14 +99,14 @@ def data_subset(data_dir: Path, out: Path, counts: dict[str, int], link: tuple[s
 
 @pytest.fixture(scope="session")
 def tiny_data(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """train (first 30 trajectories) and valid_seen (first 10) in a temporary directory; never in the repo."""
+    """train (first 30 trajectories) and valid_seen (first 10) of the fixture in a temporary directory."""
     return data_subset(data_dir, tmp_path_factory.mktemp("alfred_tiny"), {"train": 30, "valid_seen": 10},
                        copy=("constants.json",))
 
 
 @pytest.fixture(scope="session")
 def small_data(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The first 40 train and 10 valid_seen trajectories, with links to the real layouts and constants."""
+    """The fixture's first 40 train and 10 valid_seen trajectories, with links to its layouts and constants."""
     return data_subset(data_dir, tmp_path_factory.mktemp("alfred_small"), {"train": 40, "valid_seen": 10},
                        link=("layouts", "constants.json"))
 

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sl3.alfred.fetch import SPLITS
 from sl3.cli.common import add_data_arg, float_in, nonnegative_int, out_dir, out_file, positive_int
 from sl3.errors import UsageError
 
@@ -22,9 +23,28 @@ def add_data_args(p: argparse.ArgumentParser, split: bool = True, default_split:
 
 
 def register(sub: Any) -> None:
-    data = sub.add_parser("data", help="ALFRED data: stats, convert, split")
+    data = sub.add_parser("data", help="ALFRED data: fetch, where, stats, convert, split")
     dsub = data.add_subparsers(dest="data_verb", metavar="SUBVERB", parser_class=type(data))
     data.set_defaults(func=lambda a: (data.print_help(sys.stderr), 2)[1])
+
+    fe = dsub.add_parser("fetch", help="download ALFRED's public files and build the compact data directory")
+    fe.add_argument("--to", default=None, metavar="DIR",
+                    help="data directory to create (default: the user data directory, where sl3 looks last)")
+    fe.add_argument("--splits", default=",".join(SPLITS), metavar="LIST",
+                    help=f"comma-separated splits (default: {','.join(SPLITS)})")
+    fe.add_argument("--from", dest="from_path", default=None, metavar="PATH",
+                    help="a folder (or file) holding json_2.1.0.7z and/or the alfred repository tarball you already "
+                         "have; what it lacks is downloaded")
+    fe.add_argument("--downloads", default=None, metavar="DIR",
+                    help="where downloads (and resumable .part files) go (default: the user cache directory)")
+    fe.add_argument("--force", action="store_true", help="replace --to if it exists")
+    fe.add_argument("--json", action="store_true")
+    fe.set_defaults(func=_fetch)
+
+    wh = dsub.add_parser("where", help="which data directory sl3 reads, and why")
+    add_data_arg(wh)
+    wh.add_argument("--json", action="store_true")
+    wh.set_defaults(func=_where)
 
     st = dsub.add_parser("stats", help="figures of a split")
     add_data_args(st)
@@ -67,6 +87,42 @@ def load_from_args(args: argparse.Namespace, split: str | None = None):
     data_dir = resolve_data_dir(args.data)
     require_split(data_dir, split or args.split)  # read-only verbs accept any split present
     return data_dir, load_split(data_dir, split or args.split, strict=args.strict, limit=args.limit, verbose=True)
+
+
+def _fetch(args: argparse.Namespace) -> int:
+    from sl3.alfred.fetch import fetch
+    from sl3.alfred.paths import user_data_dir
+    from sl3.cli import emit
+
+    to = Path(args.to) if args.to else user_data_dir()
+    splits = [s.strip() for s in args.splits.split(",") if s.strip()]
+    report = fetch(to, splits, Path(args.from_path).expanduser() if args.from_path else None,
+                   Path(args.downloads).expanduser() if args.downloads else None, force=args.force)
+    emit(vars(report), args.json, lambda r: f"wrote {r['to']}: " + ", ".join(
+        f"{k} {v:,}" for k, v in r["trajectories"].items()) + f" trajectories, {r['layouts']} layout files")
+    return 0
+
+
+def _where(args: argparse.Namespace) -> int:
+    from sl3.alfred.paths import candidates, find_data_dir
+    from sl3.cli import emit
+
+    found = find_data_dir(args.data)
+    chosen = found if found is not None and found.path.is_dir() else None
+    looked = [{"path": str(c.path), "why": c.why, "exists": c.path.is_dir()} for c in candidates(args.data)]
+    res = {"data": str(chosen.path) if chosen else None, "why": chosen.why if chosen else None, "looked": looked}
+    if found is not None and chosen is None:
+        missing = f"{found.path} (from {found.why}) does not exist: fix or drop it"
+    else:
+        missing = "no data directory found: run `sl3 data fetch`, or give --data DIR / $SL3_DATA"
+
+    def text(r: dict) -> str:
+        head = f"{r['data']} (from {r['why']})" if r["data"] else missing
+        return head + "\n" + "\n".join(f"  {'found  ' if x['exists'] else 'missing'} {x['path']}  [{x['why']}]"
+                                        for x in r["looked"])
+
+    emit(res, args.json, text)
+    return 0 if chosen else 1
 
 
 def _stats(args: argparse.Namespace) -> int:
