@@ -11,8 +11,11 @@ What is pinned: ALFRED publishes no checksum for its archives, and this project'
 the sha256 of the two archives cannot be pinned here (`Download.sha256` is None; the digest seen is recorded in
 the directory's SOURCES.json). What is pinned instead is the content they must yield, measured on the compact
 data this project was built on: the number of trajectories of each split, a digest of the converted train and
-valid_seen lines, a digest of the layout files and of the constants.json derived from constants.py. A
-different or damaged archive fails those checks, naming the file.
+valid_seen lines, and a digest of the constants.json derived from constants.py (ALFRED's file at the pinned
+commit gives that constants.json byte for byte). The layouts are counted, not pinned: the stored copies of
+askforalfred/alfred's `gen/layouts/*.json`, at every commit we could read, differ from the layouts of the compact
+data here (other object ids and interaction poses; see docs/experiments/2026-12-20-data-fetch.md), so a digest
+of ours would reject the real files. A different or damaged archive fails the checks, naming the file.
 """
 
 from __future__ import annotations
@@ -64,7 +67,7 @@ class Pins:
     or None where this project holds no copy to measure: valid_unseen, the held-out split)."""
 
     trajectories: dict[str, tuple[int, str | None]]
-    layouts: tuple[int, str]  # (files, sha256 of "name sha256\n" lines in name order)
+    layouts: tuple[int, str | None]  # (files, sha256 of "name sha256\n" lines in name order, or None: unknown)
     constants_json: str  # sha256 of the constants.json text
 
 
@@ -85,7 +88,9 @@ OFFICIAL = Sources(
             "valid_seen": (251, "6cad9b4d69117e1ce30f23193e77237cdac72cada6b7df1a5b9250a3679e9715"),
             "valid_unseen": (255, None),
         },
-        layouts=(324, "317d753d062e7cad7b0179a8331874838ea3e1c6c4fe8138aba5c91e698f7ab6"),
+        # 108 floor plans x (layout.npy, objects.json, openable.json); the digest of the files the compact data
+        # here holds is 317d753d..., which the repository's own files are known not to match (see above)
+        layouts=(324, None),
         constants_json="ceed4b13e6186f4988205edaf3deeae160e8583c428c498d0c05880a6607e060",
     ),
 )
@@ -98,6 +103,7 @@ class FetchReport:
     to: str
     trajectories: dict[str, int] = field(default_factory=dict)
     layouts: int = 0
+    layouts_digest: str = ""
     archives: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
@@ -252,10 +258,12 @@ def _from_path(from_path: Path | None, d: Download) -> Path | None:
 
 def _verify(tmp: Path, splits: Sequence[str], pins: Pins, report: FetchReport) -> None:
     count, digest = tree_digest(tmp / "layouts")
-    if (count, digest) != pins.layouts:
-        raise DataError(f"gen/layouts: {count} files with digest {digest}, expected {pins.layouts[0]} files with "
-                        f"digest {pins.layouts[1]} (a different ALFRED commit?)")
+    want_count, want_digest = pins.layouts
+    if count != want_count or (want_digest is not None and digest != want_digest):
+        raise DataError(f"gen/layouts: {count} files with digest {digest}, expected {want_count} files"
+                        + (f" with digest {want_digest}" if want_digest else "") + " (a different ALFRED commit?)")
     report.layouts = count
+    report.layouts_digest = digest
     got = hashlib.sha256((tmp / "constants.json").read_bytes()).hexdigest()
     if got != pins.constants_json:
         raise DataError(f"constants.json derived from gen/constants.py has digest {got}, expected "
