@@ -18,7 +18,9 @@ install-test: $(BIN)/activate
 	$(BIN)/pip install -q $(TORCH_PIN)
 	$(BIN)/pip install -q -e '.[test]'
 
+# fetch ALFRED only where sl3 finds no data directory (`sl3 data where` exits 1)
 reproduce: install
+	$(BIN)/sl3 data where > /dev/null || $(BIN)/sl3 data fetch
 	HF_HUB_OFFLINE=1 $(BIN)/sl3 reproduce --preset quick --out runs/reproduce-quick
 
 test: install-test
