@@ -27,8 +27,26 @@ def test_train_counts(train_full) -> None:
     assert set(train_full.skipped) == {"annotation_step_count"}
 
 
-def test_compact_and_official_agree(data_dir: Path, train_full) -> None:
+def _raw_sample_count(data_dir: Path) -> int:
+    """How many official `traj_data.json` files lie under the data directory's raw samples (counted on disk,
+    independently of the loader)."""
+    return sum(1 for _ in (data_dir / "raw_samples").glob("json_2.1.0/train/*/*/traj_data.json"))
+
+
+def test_compact_and_official_agree(data_dir: Path) -> None:
+    """The fixture's two official raw samples load to exactly the records its compact train split holds for them
+    (the fixture keeps their compact form on purpose)."""
     official = load_official(data_dir / "raw_samples", "train")
+    assert len(official.trajectories) == _raw_sample_count(data_dir) == 2
+    by_id = {t.task_id: t for t in load_split(data_dir, "train").trajectories}
+    for t in official.trajectories:
+        assert t == by_id[t.task_id]
+    assert len({t.task_type for t in official.trajectories}) == 2
+
+
+def test_compact_and_official_agree_on_the_full_splits(full_data: Path, train_full) -> None:
+    """The full data's seven raw samples, one per task type, equal their records in the full compact train."""
+    official = load_official(full_data / "raw_samples", "train")
     assert len(official.trajectories) == 7
     by_id = {t.task_id: t for t in train_full.trajectories}
     for t in official.trajectories:
@@ -36,12 +54,25 @@ def test_compact_and_official_agree(data_dir: Path, train_full) -> None:
     assert len({t.task_type for t in official.trajectories}) == 7
 
 
-def test_convert_round_trip(data_dir: Path, tmp_path: Path) -> None:
-    counts = convert(data_dir / "raw_samples", tmp_path / "out", layouts_from=None)
-    assert counts == {"train": 7}
-    again = load_split(tmp_path / "out", "train")
+def _check_convert_round_trip(data_dir: Path, out: Path) -> int:
+    """Converting the official raw samples writes one compact record per `traj_data.json`, and the written split
+    loads back to exactly what the official loader reads; returns how many were converted."""
+    counts = convert(data_dir / "raw_samples", out, layouts_from=None)
+    assert counts == {"train": _raw_sample_count(data_dir)}
+    again = load_split(out, "train")
     official = load_official(data_dir / "raw_samples", "train")
     assert again.trajectories == official.trajectories
+    return counts["train"]
+
+
+def test_convert_round_trip(data_dir: Path, tmp_path: Path) -> None:
+    """The round trip on the fixture's two raw samples."""
+    assert _check_convert_round_trip(data_dir, tmp_path / "out") == 2
+
+
+def test_convert_round_trip_on_the_full_raw_samples(full_data: Path, tmp_path: Path) -> None:
+    """The round trip on the full data's seven raw samples (all seven task types)."""
+    assert _check_convert_round_trip(full_data, tmp_path / "out") == 7
 
 
 def test_record_dict_round_trip(train_lines: list[str]) -> None:
@@ -173,7 +204,9 @@ def test_high_idx_rule_property(train_lines: list[str], seq: list[int]) -> None:
 
 
 def test_layout(data_dir: Path) -> None:
-    lay = load_layout(data_dir, "FloorPlan11")
+    """A kitchen's layout loads (navigable 2-d points, its objects, 4-number openable boxes); an unknown floor
+    plan is a DataError naming it."""
+    lay = load_layout(data_dir, "FloorPlan1")  # a kitchen the fixture has: its objects include a fridge
     assert lay.navigable.shape[1] == 2 and len(lay.navigable) > 50
     assert "Fridge" in lay.objects
     assert all(len(v) == 4 for v in lay.openable.values())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from sl3.alfred.language import (
@@ -18,14 +20,28 @@ from sl3.alfred.language import (
 from sl3.alfred.records import Subgoal, freeze
 
 
-def test_round_trip_every_action_in_train(train_full) -> None:
+def _round_trip_every_action(trajectories) -> int:
+    """Every low-level action's templated text parses back to its own spec; returns how many were checked."""
     n = 0
-    for t in train_full.trajectories:
+    for t in trajectories:
         for a in t.low_actions:
             spec = action_spec(a)
             assert parse_action_text(action_text(spec)) == spec
             n += 1
-    assert n > 300_000
+    return n
+
+
+def test_round_trip_every_action_in_the_fixture(data_dir: Path) -> None:
+    """The exact inverse on every action of the fixture's train and valid_seen (4,872 + 1,071 actions)."""
+    from sl3.alfred.data import load_split
+
+    n = sum(_round_trip_every_action(load_split(data_dir, split).trajectories) for split in ("train", "valid_seen"))
+    assert n > 5_000
+
+
+def test_round_trip_every_action_in_train(train_full) -> None:
+    """The exact inverse on every action of the full train split (over 300,000 actions)."""
+    assert _round_trip_every_action(train_full.trajectories) > 300_000
 
 
 @pytest.mark.parametrize(

@@ -30,14 +30,13 @@ def test_annotators_one_word_names_match_alfred_classes() -> None:
     assert not step_matches("Heat the apple.", "CoolObject", ("apple",))
 
 
-def test_human_steps_ask_for_their_own_subgoal(data_dir: Path) -> None:
-    """On real annotations: most human non-navigation steps read as ALFRED's own subgoal (86% of train;
-    the rest name no object or an unknown one: "the thing", "the bottle")."""
+def _human_step_hits(data_dir: Path, split: str) -> tuple[int, int]:
+    """(steps that read as ALFRED's own subgoal, non-navigation human steps) over a split's annotations whose
+    step count matches the trajectory's subgoals."""
     from sl3.alfred.data import load_split
 
-    trajs = load_split(data_dir, "valid_seen").trajectories
     hits = total = 0
-    for t in trajs:
+    for t in load_split(data_dir, split).trajectories:
         for ann in t.anns:
             if len(ann.high_descs) != t.num_subgoals:
                 continue
@@ -45,6 +44,20 @@ def test_human_steps_ask_for_their_own_subgoal(data_dir: Path) -> None:
                 if sg.action != "GotoLocation":
                     total += 1
                     hits += step_matches(text, sg.action, sg.args)
+    return hits, total
+
+
+def test_human_steps_ask_for_their_own_subgoal(data_dir: Path) -> None:
+    """On real annotations: most human non-navigation steps read as ALFRED's own subgoal (the fixture's train:
+    844 of 936, 90%; the rest name no object or an unknown one: "the thing", "the bottle")."""
+    hits, total = _human_step_hits(data_dir, "train")
+    assert total > 800 and hits / total >= 0.8
+
+
+def test_human_steps_ask_for_their_own_subgoal_in_full_valid_seen(full_data: Path) -> None:
+    """The same over the full valid_seen split (over 1,000 steps; 86% of full train). The fixture's valid_seen,
+    22 trajectories of six floor plans, is too small a sample for the rate (76% there)."""
+    hits, total = _human_step_hits(full_data, "valid_seen")
     assert total > 1000 and hits / total >= 0.8
 
 

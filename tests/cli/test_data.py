@@ -29,7 +29,9 @@ def test_missing_split_and_data_exit_2(tmp_path: Path, capsys: pytest.CaptureFix
     assert main(["data", "stats", "--data", str(tmp_path), "--split", "nope"]) == 2
     assert "split 'nope' not found" in capsys.readouterr().err
     assert main(["data", "stats", "--data", str(tmp_path / "absent")]) == 2
-    assert "json_2.1.0" in capsys.readouterr().err  # says where to get the data
+    err = capsys.readouterr().err
+    # names the missing directory and says how to get the data
+    assert str(tmp_path / "absent") in err and "sl3 data fetch" in err
 
 
 def test_strict_exit_2(train_lines: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -41,13 +43,18 @@ def test_strict_exit_2(train_lines: list[str], tmp_path: Path, capsys: pytest.Ca
 
 
 def test_convert_and_split(data_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`data convert` on the fixture's two official raw samples, then `data split` of what it wrote: every
+    demonstration (one per trajectory and annotation) lands in exactly one part."""
+    from sl3.alfred.data import load_split
+
     out = tmp_path / "conv"
     assert main(["data", "convert", str(data_dir / "raw_samples"), str(out), "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["trajectories"] == {"train": 7}
+    assert json.loads(capsys.readouterr().out)["trajectories"] == {"train": 2}
     assert main(["data", "split", "--data", str(out), "--fraction", "0.5", "--out", str(tmp_path / "m.json"),
                  "--dev-fraction", "0.2", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["annotated"] + res["unannotated"] + res["dev"] > 7
+    demos = sum(len(t.anns) for t in load_split(out, "train").trajectories)
+    assert demos > 2 and res["annotated"] + res["unannotated"] + res["dev"] == demos
     assert main(["data", "convert", str(tmp_path / "nothing"), str(out)]) == 2
 
 
