@@ -14,6 +14,7 @@ import pytest
 import torch
 
 from sl3.segmentation.hmm import HMMConfig
+from sl3.segmentation.io import read_segmentations
 from sl3.train.config import epochs_overrides, preset_config
 from sl3.train.rundir import RunState, phases, read_metrics
 from sl3.train.run import resume, train
@@ -221,9 +222,9 @@ def test_policy_and_ablation_flags_run(flags: dict, tmp_path: Path, obs_cache: P
         # dev demos are segmented with train's (micro has dp_dev on, as the default preset does)
         dev_annotated = max(1, round(cfg.data.fraction * len(manifest["dev"])))  # as sl3.train.setup draws them
         assert seg[0]["demos"] == len(manifest["unannotated"]) + len(manifest["dev"]) - dev_annotated
-        labels = [json.loads(x) for x in (run / "segmentations" / "it2.jsonl").read_text().splitlines()]
+        labels = read_segmentations(run / "segmentations" / "it2.jsonl")
         # after the label phase every segment has a label, whatever count the boundary model chose
-        assert all(len(s["labels"]) == len(s["boundaries"]) + 1 for s in labels)
+        assert all(s.labels is not None and len(s.labels) == s.num_segments for s in labels)
 
 
 def epoch_nlls(run_dir: Path) -> list[tuple[str, str, int, float, float]]:

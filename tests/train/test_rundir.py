@@ -108,3 +108,24 @@ def test_unreadable_bytes_restart_the_work(tmp_path: Path, caplog: pytest.LogCap
     with caplog.at_level(logging.WARNING):
         assert PhaseProgress(tmp_path, "dp", 0, fingerprint([])).done == {}
     assert "cannot be read" in caplog.text
+
+
+def test_segmentations_with_or_without_a_header_pass_the_run_check(tiny_run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from sl3.segmentation.io import read_header, read_segmentations
+    from sl3.train.rundir import check_run
+
+    run = shutil.copytree(tiny_run, tmp_path / "run")
+    check_run(run)  # what --resume reads first: the files a run writes now, with their header
+    for f in sorted((run / "segmentations").glob("*.jsonl")):
+        segs = read_segmentations(f)
+        lines = f.read_text().splitlines()
+        assert read_header(f) is not None and len(lines) == len(segs) + 1
+        f.write_text("\n".join(lines[1:]) + "\n")  # as a run wrote them before the header existed
+        assert read_header(f) is None and read_segmentations(f) == segs
+    check_run(run)
+    seg = run / "segmentations" / "it1.jsonl"
+    seg.write_text(seg.read_text() + json.dumps({"sl3_segmentation": 1, "split": "train", "data": None}) + "\n")
+    with pytest.raises(DataError, match=r"it1.jsonl:\d+: a header line .* may only be the first line"):
+        check_run(run)

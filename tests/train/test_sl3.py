@@ -105,3 +105,16 @@ def test_unlabelled_or_missing_segmentations_are_not_counted():
     d = _demo()
     assert label_quality([d], {})["segments"] == 0
     assert label_quality([d], {"d0": Segmentation("d0", 6, (2, 5), None, "hmm")})["exact"] is None
+
+
+def test_a_runs_segmentations_record_the_train_split_and_its_data(tiny_run, small_data):
+    from sl3.alfred.data import split_digest
+    from sl3.segmentation.io import read_header, read_segmentations
+
+    files = sorted((tiny_run / "segmentations").glob("*.jsonl"))
+    assert [f.name for f in files] == ["it1.jsonl", "it1.segment.jsonl"]
+    for f in files:
+        header = read_header(f)
+        assert header is not None and header.split == "train" and header.data is not None
+        assert header.data.path == str(small_data.resolve()) and header.data.id == split_digest(small_data, "train")
+        assert len(read_segmentations(f)) == 12  # every demonstration of the run, train and dev groups

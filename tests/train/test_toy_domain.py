@@ -11,6 +11,7 @@ import torch
 
 from sl3.interface import registry
 from sl3.policies import policy_class
+from sl3.segmentation.io import SegmentationsHeader, read_header
 from sl3.segmentation.metrics import segmentation_metrics
 from sl3.train.config import preset_config
 from sl3.train.run import resume, train
@@ -48,6 +49,8 @@ def test_toy_domain_runs_algorithm_1(toy_run: Path) -> None:
     assert seg["it2.segment"]["unannotated"]["accuracy"] >= 0.9
     cfg = json.loads((toy_run / "config.json").read_text())
     assert cfg["data"]["domain"] == "toy"
+    # a domain without `data_source`: the segmentations record their split and no data
+    assert read_header(toy_run / "segmentations" / "it2.jsonl") == SegmentationsHeader("train", None)
 
 
 def test_toy_domain_segments_held_out_demos(toy_run: Path) -> None:

@@ -6,6 +6,7 @@ The official `json_2.1.0` tree is read by `sl3.alfred.official`; both produce `s
 from __future__ import annotations
 
 import gzip
+import hashlib
 import json
 import logging
 import zlib
@@ -47,6 +48,7 @@ __all__ = [
     "load_layout",
     "load_split",
     "read_records",
+    "split_digest",
 ]
 
 
@@ -71,6 +73,22 @@ def split_file(data_dir: Path, split: str) -> Path:
         have = ", ".join(available_splits(Path(data_dir))) or "none"
         raise DataError(f"split {split!r} not found: {path} does not exist (splits in {data_dir}: {have})")
     return path
+
+
+def split_digest(data_dir: Path | str, split: str) -> str:
+    """The identity of a split's trajectories: the first 16 hex digits of the sha256 of SPLIT.jsonl.gz's
+    decompressed bytes. The same for a copy of the directory anywhere and for the file compressed again
+    (gzip's own header holds a time stamp, so the compressed bytes of equal data may differ), different once
+    any trajectory differs. About 0.2 s for the full train split. A damaged file is a DataError naming it."""
+    path = split_file(Path(data_dir), split)
+    h = hashlib.sha256()
+    try:
+        with gzip.open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    except (EOFError, OSError, zlib.error) as exc:
+        raise DataError(f"{path}: cannot be read ({exc}; truncated or damaged?)") from None
+    return h.hexdigest()[:16]
 
 
 # (where, parsed object or None, (rule, detail) when it could not be parsed)

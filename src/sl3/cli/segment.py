@@ -6,6 +6,14 @@
 
 `segment` is a verb with options and also has the subverbs show and score: the subverbs are an optional
 argparse sub-parser, so a bare `sl3 segment --method ...` writes segmentations.
+
+A file written here records its split and its data (the header of `sl3.segmentation.io`: the data directory
+and `sl3.alfred.data.split_digest` of the split), and so do a run's RUN/segmentations/*.jsonl (split train).
+`show` and `score` read FILE's split when --split is not given (train for a file without a header, as
+before); a --split that differs from the recorded one is a usage error (exit 2), since the records would be
+looked up among another split's demonstrations. When the split's digest in DIR differs from the recorded
+one, they print one warning line on stderr and go on: the data may have been changed on purpose, and a
+record that no longer fits its demonstration (unknown demo, other action count) is an error of its own.
 """
 
 from __future__ import annotations
@@ -15,19 +23,23 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sl3.cli.common import add_data_arg, existing_file, float_in, int_at_least, nonnegative_int, out_file, positive_int
 from sl3.errors import DataError, UsageError
 
+if TYPE_CHECKING:  # imported where used: `sl3 --help` does not pay for them
+    from sl3.segmentation.io import DataSource, SegmentationsHeader
 
 log = logging.getLogger(__name__)
 
-def _data_args(p: argparse.ArgumentParser, default_split: str | None = "train") -> None:
+def _data_args(p: argparse.ArgumentParser, split_help: str = "split to read") -> None:
     add_data_arg(p)
-    p.add_argument("--split", default=default_split, metavar="NAME",
-                   help=f"split to read (default: {default_split})" if default_split else "split to read")
+    p.add_argument("--split", default=None, metavar="NAME", help=split_help)
     p.add_argument("--limit", type=positive_int, default=None, metavar="N", help="read only the first N >= 1 trajectories")
+
+
+FILE_SPLIT_HELP = "split FILE's records come from (default: the split FILE records; train if it records none)"
 
 
 def register(sub: Any) -> None:
@@ -36,7 +48,7 @@ def register(sub: Any) -> None:
         help="segment demonstrations (hmm, gold, dp); show or score a segmentations file",
         description="Write a segmentations file (--method), or `show` / `score` one.",
     )
-    _data_args(seg, default_split=None)
+    _data_args(seg)
     seg.add_argument("--method", choices=("hmm", "gold", "dp"), help="how to segment")
     seg.add_argument("--out", metavar="FILE.jsonl", type=out_file, help="segmentations file to write")
     seg.add_argument("--run", metavar="RUN", help="trained run directory (method dp)")
@@ -63,12 +75,12 @@ def register(sub: Any) -> None:
     show = ssub.add_parser("show", help="print one demonstration's segments with their actions and labels")
     show.add_argument("file", metavar="FILE", type=existing_file)
     show.add_argument("--index", type=nonnegative_int, required=True, metavar="N", help="0-based record index in FILE")
-    _data_args(show)
+    _data_args(show, FILE_SPLIT_HELP)
     show.set_defaults(func=_show)
 
     score = ssub.add_parser("score", help="metrics of a segmentations file against the gold segmentation")
     score.add_argument("file", metavar="FILE", type=existing_file)
-    _data_args(score)
+    _data_args(score, FILE_SPLIT_HELP)
     score.add_argument("--json", action="store_true", help="print one JSON object")
     score.set_defaults(func=_score)
 
@@ -76,13 +88,29 @@ def register(sub: Any) -> None:
 def _load_demos(data: str | None, split: str, limit: int | None):
     from sl3.alfred.data import load_split
     from sl3.alfred.demos import build_demonstrations
+
+    data_dir = _split_dir(data, split)
+    result = load_split(data_dir, split, limit=limit)
+    return result.trajectories, build_demonstrations(result.trajectories)
+
+
+def _split_dir(data: str | None, split: str) -> Path:
+    """The data directory of --data, checked to hold `split` (one UsageError line naming it otherwise)."""
     from sl3.alfred.paths import resolve_data_dir
     from sl3.alfred.splits import require_split
 
     data_dir = resolve_data_dir(data)
     require_split(data_dir, split)  # any split present (valid_unseen for a final evaluation)
-    result = load_split(data_dir, split, limit=limit)
-    return result.trajectories, build_demonstrations(result.trajectories)
+    return data_dir
+
+
+def _data_source(data: str | None, split: str) -> DataSource:
+    """The split's data as a segmentations file records it: the directory and the split's digest."""
+    from sl3.alfred.data import split_digest
+    from sl3.segmentation.io import DataSource
+
+    data_dir = _split_dir(data, split)
+    return DataSource(path=str(data_dir.resolve()), id=split_digest(data_dir, split))
 
 
 def _hmm_config(args: argparse.Namespace):
@@ -106,7 +134,7 @@ def _hmm_config(args: argparse.Namespace):
 
 def _segment(args: argparse.Namespace) -> int:
     from sl3.cli import emit
-    from sl3.segmentation.io import Segmentation, write_segmentations
+    from sl3.segmentation.io import Segmentation, SegmentationsHeader, write_segmentations
 
     missing = [o for o, v in (("--method", args.method), ("--split", args.split), ("--out", args.out)) if not v]
     if missing:
@@ -140,8 +168,10 @@ def _segment(args: argparse.Namespace) -> int:
         extra["config"] = cfg.to_json()
     else:  # dp
         segs = _dp_loader(args.run)(demos)
-    count = write_segmentations(args.out, segs)
-    summary = {"out": str(args.out), "method": args.method, "split": args.split, "demos": count, **extra}
+    source = _data_source(args.data, args.split)
+    count = write_segmentations(args.out, segs, SegmentationsHeader(args.split, source))
+    summary = {"out": str(args.out), "method": args.method, "split": args.split, "data_id": source.id,
+               "demos": count, **extra}
     log.info("wrote %d segmentations to %s", count, args.out)
     if args.json:
         emit(summary, True, str)
@@ -165,9 +195,44 @@ def _index_file(file: str) -> list:
     return read_segmentations(file)
 
 
-def _demo_map(args: argparse.Namespace) -> dict:
-    _, demos = _load_demos(args.data, args.split, args.limit)
+def file_split(file: str, flag: str | None) -> tuple[str, SegmentationsHeader | None]:
+    """The split whose demonstrations FILE's records name, and FILE's header (None for a file without one):
+    the recorded split, else --split, else train; a --split that disagrees with the recorded one is a
+    UsageError (one line naming the file, its split and the flag's)."""
+    from sl3.segmentation.io import DEFAULT_SPLIT, read_header
+
+    header = read_header(file)
+    if header is not None and flag is not None and flag != header.split:
+        raise UsageError(f"{file} records split {header.split!r}, but --split is {flag!r} (leave --split out to "
+                         "read the file's split)")
+    return (header.split if header is not None else flag or DEFAULT_SPLIT), header
+
+
+def check_source(file: str, header: SegmentationsHeader | None, data: str | None, split: str) -> None:
+    """One warning line on stderr when the split in --data is not the data FILE records (its digest differs);
+    nothing for a file that records no data. Not an error: the data may have changed on purpose, and records
+    that no longer fit their demonstrations fail on their own."""
+    if header is None or header.data is None:
+        return
+    now = _data_source(data, split)
+    if now.id != header.data.id:
+        print(f"sl3: warning: {file} was made from split {split} of {header.data.path} (data id {header.data.id}); "
+              f"split {split} of {now.path} differs (data id {now.id}): the records may not fit its demonstrations",
+              file=sys.stderr)
+
+
+def _demo_map(args: argparse.Namespace, split: str) -> dict:
+    _, demos = _load_demos(args.data, split, args.limit)
     return {d.demo_id: d for d in demos}
+
+
+def _file_demos(args: argparse.Namespace) -> tuple[str, dict]:
+    """FILE's split and that split's demonstrations by id, with the data checked against the file's
+    (`check_source`). Callers read FILE's records first, so that a broken file is named before data is read."""
+    split, header = file_split(args.file, args.split)
+    demos = _demo_map(args, split)
+    check_source(args.file, header, args.data, split)
+    return split, demos
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -177,10 +242,10 @@ def _show(args: argparse.Namespace) -> int:
     if not 0 <= args.index < len(segs):
         raise UsageError(f"--index {args.index}: {args.file} has {len(segs)} records (0..{len(segs) - 1})")
     s = segs[args.index]
-    demos = _demo_map(args)
+    split, demos = _file_demos(args)
     d = demos.get(s.demo_id)
     if d is None:
-        raise DataError(f"{args.file}: record {args.index} names demo {s.demo_id!r}, not in split {args.split}")
+        raise DataError(f"{args.file}: record {args.index} names demo {s.demo_id!r}, not in split {split}")
     if len(d.actions) != s.n_actions:
         raise DataError(f"{args.file}: record {args.index} has n_actions={s.n_actions}, the demo has {len(d.actions)}")
     head = f"{s.demo_id}  ({s.method}, {s.n_actions} actions, {s.num_segments} segments; gold {d.num_segments})"
@@ -206,11 +271,12 @@ def _render_scores(r: dict[str, Any]) -> str:
     ])
 
 
-def score_file(file: str, demos: dict, split: str) -> dict[str, Any]:
-    """Metrics of every record of `file` against the gold segmentation of its demo."""
+def score_file(file: str, demos: dict, split: str, segs: list | None = None) -> dict[str, Any]:
+    """Metrics of every record of `file` (or of `segs`, its records read already) against the gold
+    segmentation of its demo in `demos` (split `split`)."""
     from sl3.segmentation.metrics import segmentation_metrics
 
-    segs = _index_file(file)
+    segs = _index_file(file) if segs is None else segs
     pred, gold, ns = [], [], []
     for i, s in enumerate(segs):
         d = demos.get(s.demo_id)
@@ -230,7 +296,9 @@ def score_file(file: str, demos: dict, split: str) -> dict[str, Any]:
 def _score(args: argparse.Namespace) -> int:
     from sl3.cli import emit
 
-    emit(score_file(args.file, _demo_map(args), args.split), args.json, _render_scores)
+    segs = _index_file(args.file)
+    split, demos = _file_demos(args)
+    emit(score_file(args.file, demos, split, segs), args.json, _render_scores)
     return 0
 
 

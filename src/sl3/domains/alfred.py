@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sl3.alfred.data import load_split
+from sl3.alfred.data import load_split, split_digest
 from sl3.alfred.constants import OBJECT_CLASSES
 from sl3.alfred.demos import Demonstration, build_demonstrations
 from sl3.alfred.language import class_words
@@ -143,6 +143,11 @@ class AlfredDomain:
     def demonstrations(self, split: str) -> list[Demonstration]:
         """One demonstration per (trajectory, annotation) pair of the split (`sl3.alfred.demos`)."""
         return build_demonstrations(load_split(self.data_dir, split, verbose=False).trajectories)
+
+    def data_source(self, split: str) -> dict[str, str]:
+        """Where the split's demonstrations are read from and the digest of its trajectories
+        (`sl3.alfred.data.split_digest`), which the segmentations files of a run record."""
+        return {"path": str(self.data_dir.resolve()), "id": split_digest(self.data_dir, split)}
 
     def observations(self, demos: Sequence[Demonstration], cache: Path) -> ObservationStore:
         trajs = {d.trajectory.task_id: d.trajectory for d in demos}

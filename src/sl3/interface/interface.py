@@ -33,6 +33,9 @@ class Domain(Protocol):
 
     Optional: ``skill_of(text)``, a hashable skill a step description asks for (ALFRED: subgoal type and
     object class) or None, with which training reports how often q's labels name the right skill.
+    Optional: ``data_source(split)``, {"path": str, "id": str}: where the split's demonstrations are read from
+    and a digest of their content (equal for the same demonstrations wherever they lie), which the
+    segmentations files a run writes record (`sl3.segmentation.io`; ALFRED: `sl3.alfred.data.split_digest`).
     """
 
     name: str

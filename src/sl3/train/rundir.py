@@ -6,7 +6,8 @@ RUN/
   manifest.json          the annotated / unannotated / dev split (sl3.train.manifest.Manifest)
   state.json             completed phases, in order (written last, atomically, after each phase): `RunState`
   metrics.jsonl          one JSON object per phase and per epoch: `MetricsLog`, `read_metrics`
-  segmentations/it{t}.jsonl   segmentation and labels of every demonstration after iteration t
+  segmentations/it{t}.jsonl   segmentation and labels of every demonstration after iteration t, after a
+                         header naming their split (train) and its data (`sl3.segmentation.io`)
   models/{controller,executor,proposal}/   the latest weights (save_pretrained), replaced atomically
   checkpoints/{phase}/   inside a phase: per-epoch fit states (`EpochCheckpoints`) and the finished items of
                          the DP and the labelling (`PhaseProgress`); removed with the phase's own checkpoint

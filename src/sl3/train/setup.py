@@ -11,10 +11,13 @@ from typing import Any, Sequence
 from sl3.interface import Demonstration, Domain, ObservationSource
 from sl3.errors import UsageError
 from sl3.policies import Policy
+from sl3.segmentation.io import DataSource, SegmentationsHeader
 from sl3.train.config import TrainConfig
 from sl3.train.manifest import Manifest, check_manifest, make_manifest
 
 log = logging.getLogger(__name__)
+
+TRAIN_SPLIT = "train"  # the one split a run's demonstrations (train and dev groups alike) come from
 
 
 def subset_demos(demos: Sequence[Demonstration], max_demos: int | None, seed: int) -> list[Demonstration]:
@@ -43,23 +46,39 @@ class RunData:
     dev_demos: list[Demonstration]
     annotated_ids: frozenset[str]
     store: ObservationSource
+    split: str = TRAIN_SPLIT
+    source: DataSource | None = None  # where the domain read the split, when it says (`Domain.data_source`)
 
     @property
     def all_demos(self) -> list[Demonstration]:
         return self.train_demos + self.dev_demos
 
+    @property
+    def segmentations_header(self) -> SegmentationsHeader:
+        """The header of the run's segmentations files: their demonstrations' split and its data."""
+        return SegmentationsHeader(self.split, self.source)
+
+
+def data_source(domain: Domain, split: str) -> DataSource | None:
+    """The domain's `data_source(split)` (optional in the protocol) as a DataSource; None without one."""
+    fn = getattr(domain, "data_source", None)
+    if not callable(fn):
+        return None
+    d = fn(split)
+    return DataSource(path=str(d["path"]), id=str(d["id"]))
+
 
 def prepare_data(cfg: TrainConfig, run_dir: Path, domain: Domain, obs_cache: Path | None = None,
                  world: Any = None) -> RunData:
     """Load the domain's train split, take the configured subset, make (or reload) the split manifest, build
-    the observations.
+    the observations; the split's data source is read once here for the segmentations files' header.
 
     Under torchrun, rank 0 writes the manifest and the observation cache; the other ranks wait and read them.
     """
     from sl3.train.distributed import World, barrier
 
     world = world or World()
-    demos = subset_demos(domain.demonstrations("train"), cfg.data.max_demos, cfg.seed)
+    demos = subset_demos(domain.demonstrations(TRAIN_SPLIT), cfg.data.max_demos, cfg.seed)
     mpath = run_dir / "manifest.json"
     if world.is_main and not mpath.exists():
         make_manifest(demos, cfg.data.fraction, cfg.seed, cfg.data.dev_fraction, cfg.data.dev_split).save(mpath)
@@ -83,7 +102,7 @@ def prepare_data(cfg: TrainConfig, run_dir: Path, domain: Domain, obs_cache: Pat
     store = domain.observations(demos, cache)
     log.info("run data: %d train demos (%d annotated), %d dev demos (%d annotated) from %d episodes",
              len(train), len(manifest.annotated), len(dev), len(dev_ann), len({d.episode_id for d in demos}))
-    return RunData(cfg, domain, manifest, train, dev, annotated, store)
+    return RunData(cfg, domain, manifest, train, dev, annotated, store, TRAIN_SPLIT, data_source(domain, TRAIN_SPLIT))
 
 
 def backbone_config(cfg: TrainConfig):  # noqa: ANN201

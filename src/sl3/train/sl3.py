@@ -624,7 +624,8 @@ class SL3Trainer:
         if self.world.is_main:
             if phase.endswith((".segment", ".label")):
                 order = [d.demo_id for d in self.data.all_demos if d.demo_id in self.segs]
-                write_segmentations(self.seg_path(phase), (self.segs[i] for i in order))
+                write_segmentations(self.seg_path(phase), (self.segs[i] for i in order),
+                                    self.data.segmentations_header)
             if wrote_models:
                 self.policy.save(self.run_dir)
             state.done.append(phase)
