@@ -15,7 +15,9 @@ from sl3.evaluate.online import end_to_end
 from sl3.evaluate.runner import eval_demos
 from sl3.policies.sl3 import SL3Policy
 
-N_EPISODES = 60  # evenly spaced over valid_seen (grouped by task type, so all 7 are in); all 251: docs/evaluation.md
+# evenly spaced over valid_seen (grouped by task type, so all 7 are in), all of it where it has fewer (the
+# fixture's 22); all 251 of the full split: docs/evaluation.md
+N_EPISODES = 60
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +32,8 @@ def episodes(data_dir: Path) -> list[Any]:
     from sl3.alfred.data import load_split
 
     trajs = load_split(data_dir, "valid_seen").trajectories
-    return [trajs[round(i * len(trajs) / N_EPISODES)] for i in range(N_EPISODES)]
+    n = min(N_EPISODES, len(trajs))
+    return [trajs[round(i * len(trajs) / n)] for i in range(n)]
 
 
 def test_gold_plan_with_the_planner_succeeds_on_most_episodes(episodes: list[Any], library: Any) -> None:
@@ -40,7 +43,7 @@ def test_gold_plan_with_the_planner_succeeds_on_most_episodes(episodes: list[Any
 
     res = gold_rung(episodes, lambda t: World(library.for_trajectory(t), t, library.constants))
     new, old = res["target"]["success_rate"], res["visible"]["success_rate"]
-    assert new["n"] == old["n"] == N_EPISODES
+    assert new["n"] == old["n"] == len(episodes) >= 20
     assert new["rate"] >= 0.75
     assert old["rate"] < new["rate"] - 0.3
     assert len(res["target"]["by_task_type"]) == 7

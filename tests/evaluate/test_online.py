@@ -162,13 +162,14 @@ def test_planner_steps_are_recognised_whatever_the_case() -> None:
 
 
 def test_episodes_whose_goal_holds_at_the_start_are_not_scored(data_dir: Path, setting: tuple[Any, list[Any]]) -> None:
-    """valid_seen trajectory whose goal (a watch on a side table) our reconstruction already meets at reset:
-    even the useless policy would "succeed", so end-to-end leaves it out and counts it."""
+    """A trajectory whose goal our reconstruction already meets at reset (the fixture's: a candle on a
+    toilet; in full valid_seen trial_T20190909_051800_233558, a watch on a side table): even the useless
+    policy would "succeed", so end-to-end leaves it out and counts it."""
     from sl3.alfred.data import load_split
 
     env, _ = setting
-    t = next(t for t in load_split(data_dir, "valid_seen").trajectories if t.task_id == "trial_T20190909_051800_233558")
+    t = next(t for t in load_split(data_dir, "train").trajectories if t.task_id == "trial_T20190909_104025_525772")
     assert env.reset(options={"trajectory": t})[1]["goal_satisfied"]
     agent = Agent(SL3Policy(controller=ScriptController(2), executor=UselessExecutor()))
-    res = end_to_end(agent, env, [t], ["put a watch on the side table"])
+    res = end_to_end(agent, env, [t], ["put a candle on a toilet"])
     assert res["skipped_goal_at_start"] == 1 and res["success_rate"] == {"rate": None, "n": 0, "ci95": None} and not res["episodes"]

@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from sl3.cli import main
-from tests.sim.unseen_data import FLOOR_PLAN, make_unseen_dir
+from tests.sim.unseen_data import FLOOR_PLAN, make_unseen_dir, records
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,9 @@ def test_evaluate_on_valid_unseen(tiny_run: tuple[Path, Path], capsys: pytest.Ca
     assert out["split"] == "valid_unseen" and out["trajectories"] == 2
     assert out["end_to_end"]["success_rate"]["n"] == 2 and len(out["end_to_end"]["episodes"]) == 2
     src = out["scene_sources"]
-    assert src["unseen_floor_plans"] == [FLOOR_PLAN] and not src["own_expert_route"] and src["other_episodes"] == 30
+    held = len(records(data / "valid_unseen.jsonl.gz"))  # every train trajectory of FLOOR_PLAN
+    assert src["unseen_floor_plans"] == [FLOOR_PLAN] and not src["own_expert_route"]
+    assert held > 2 and src["other_episodes"] == held - 1
 
 
 def test_evaluate_unknown_split(tiny_run: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:

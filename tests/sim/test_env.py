@@ -104,10 +104,10 @@ def test_seeded_reset_draws_episodes_of_the_split() -> None:
         AlfredEnv(data_dir(), max_steps=0)
 
 
-def test_raw_observations_lie_in_the_bounded_space() -> None:
-    """The bounds are true bounds: the world's observations before the env's clip lie inside them, on expert
-    replays and on random actions (so the clip changes nothing)."""
-    env = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data_dir())
+def _steps_inside_the_bounds(data: Path, every: int, every_remembering: int) -> int:
+    """Steps of expert replays (then 40 random actions) on every `every`-th valid_seen episode, and every
+    `every_remembering`-th with the object memory, each checked inside the bounds; the number checked."""
+    env = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data)
     space = env.observation_space
     assert all(np.isfinite(space[k].low).all() and np.isfinite(space[k].high).all()
                for k in ("obs_feats", "state_feats"))
@@ -117,10 +117,10 @@ def test_raw_observations_lie_in_the_bounded_space() -> None:
     lo_s, hi_s = space["state_feats"].low, space["state_feats"].high
     rng = np.random.default_rng(0)
     n = 0
-    remembering = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data_dir(), object_memory=True)
+    remembering = gymnasium.make("sl3/ALFRED-v0", split="valid_seen", data_dir=data, object_memory=True)
     # with the object memory too: remembered objects lie all around the agent and beyond FAR_RANGE
-    for e, every in ((env, 5), (remembering, 15)):
-        for index in range(0, len(e.unwrapped.episodes), every):
+    for e, step in ((env, every), (remembering, every_remembering)):
+        for index in range(0, len(e.unwrapped.episodes), step):
             e.reset(options={"index": index})
             world = e.unwrapped.world
             actions = list(e.unwrapped.trajectory.low_actions)
@@ -132,7 +132,20 @@ def test_raw_observations_lie_in_the_bounded_space() -> None:
                 assert ((lo_o <= raw["obs_feats"]) & (raw["obs_feats"] <= hi_o)).all()
                 assert ((lo_s <= raw["state_feats"]) & (raw["state_feats"] <= hi_s)).all()
                 n += 1
-    assert n > 4000
+    return n
+
+
+def test_raw_observations_lie_in_the_bounded_space() -> None:
+    """The bounds are true bounds: the world's observations before the env's clip lie inside them, on expert
+    replays and on random actions (so the clip changes nothing). Every episode of the fixture's valid_seen
+    (22; every third with the object memory): 2,671 steps."""
+    assert _steps_inside_the_bounds(data_dir(), 1, 3) > 2500
+
+
+def test_raw_observations_lie_in_the_bounded_space_on_full_valid_seen(full_data: Path) -> None:
+    """As above on every 5th episode of the full valid_seen (every 15th with the object memory): floor plans
+    and object layouts beyond the fixture's six."""
+    assert _steps_inside_the_bounds(full_data, 5, 15) > 4000
 
 
 def _doc_examples() -> list[str]:

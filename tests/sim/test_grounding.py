@@ -15,9 +15,11 @@ from sl3.sim.grounding import grounding
 from sl3.sim.observation import NUM_CLASSES, OBJECT_CLASSES
 
 
-def test_every_expert_interaction_is_allowed_where_it_was_taken(data_dir: Path) -> None:
-    env = AlfredEnv(data_dir)
-    trajs = load_split(data_dir, "valid_seen").trajectories[::6]
+def _expert_interactions_allowed(data: Path, every: int) -> int:
+    """Replays every `every`-th valid_seen expert through the env, checking the filter allows each of its
+    interactions where it was taken; the number of interactions checked."""
+    env = AlfredEnv(data)
+    trajs = load_split(data, "valid_seen").trajectories[::every]
     checked = 0
     for t in trajs:
         obs, _ = env.reset(options={"trajectory": t})
@@ -30,7 +32,17 @@ def test_every_expert_interaction_is_allowed_where_it_was_taken(data_dir: Path) 
             if a.action not in NAVIGATION_ACTIONS:
                 assert allowed(spec), (t.task_id, spec)
                 checked += 1
-    assert checked > 150
+    return checked
+
+
+def test_every_expert_interaction_is_allowed_where_it_was_taken(data_dir: Path) -> None:
+    """Every episode of the fixture's valid_seen: 123 interactions."""
+    assert _expert_interactions_allowed(data_dir, 1) > 100
+
+
+def test_every_expert_interaction_is_allowed_on_full_valid_seen(full_data: Path) -> None:
+    """Every 6th episode of the full valid_seen: its floor plans beyond the fixture's six."""
+    assert _expert_interactions_allowed(full_data, 6) > 150
 
 
 def test_out_of_view_and_not_held_are_ruled_out(data_dir: Path) -> None:

@@ -47,8 +47,10 @@ def test_remembered_rows_are_exactly_the_objects_seen_before_and_out_of_the_far_
                 assert d > ob.FAR_RANGE or abs(b) > ob.HALF_FOV  # outside the window the far rows cover
                 assert abs(row[BEARING] * ob.ANGLE_SCALE - b) < 1e-3
                 assert abs(row[FAR_DIST] * ob.FAR_RANGE - min(d, ob.MEMORY_RANGE)) < 1e-3
-            dists = [float(v.dist[i]) for i in memory]
-            assert dists == sorted(dists)
+            # nearest first; distances equal to 1e-6 (the same point reached by another sum's rounding) are
+            # ordered by object id, so that the order does not hang on the last bit of a float
+            keys = [(round(float(v.dist[i]), 6), w.objects[i].object_id) for i in memory]
+            assert keys == sorted(keys)
             remembered_somewhere += bool(memory)
             listed_before |= {w.objects[i].object_id for i in near + ob.far_order(w, len(near))}
             w.apply(to_act(a))

@@ -96,6 +96,7 @@ def test_target_planner_reaches_a_pose_where_the_next_interaction_is_legal() -> 
     """On real train episodes, from the expert's state at the start of each navigation leg, the planner
     (aimed at the next subgoal's classes only) ends where the expert's next interaction is legal, mostly
     at the experts' distance; the old planner (first pose seeing the leg's class) does so far less often."""
+    from sl3.alfred.language import object_class
     from sl3.sim.nav_target import DIST_BAND, make_target, plan_to_target
     from sl3.sim.tasks import subgoal_classes
     from tests.sim.test_sim_support import samples, train_head
@@ -114,7 +115,11 @@ def test_target_planner_reaches_a_pose_where_the_next_interaction_is_legal() -> 
             if _reaches(w, plan_to_target(w, target)) and _class_level_legal(w, first):
                 legal += 1
                 v = w.view()
-                d = min(float(v.dist[o.idx]) for o in w.objects if v.visible[o.idx] and o.cls == target.acted_class)
+                # the distance to what the next interaction acts on: the target class, or where it lies inside
+                # a closed receptacle (out of view) that receptacle, which the expert opens next
+                acted = {o.cls for o in w.objects if v.visible[o.idx]} & {target.acted_class} or {
+                    object_class(first.object_id)}
+                d = min(float(v.dist[o.idx]) for o in w.objects if v.visible[o.idx] and o.cls in acted)
                 in_band += DIST_BAND[0] - 0.05 <= d <= DIST_BAND[1] + 0.05
             if _reaches(w_old, plan_to_object(w_old, location)):
                 legal_old += _class_level_legal(w_old, first)

@@ -108,7 +108,8 @@ def test_sim_replay_valid_unseen_says_its_scene_sources(unseen_dir: Path, capsys
     src = s["scene_sources"]
     assert src["unseen_floor_plans"] == [FLOOR_PLAN] and src["unseen_trajectories"] == 12
     assert src["layout"] and src["own_initial_state"] and not src["own_expert_route"]
-    assert src["other_episodes"] == 30  # all 31 trajectories of the floor plan but the episode's own
+    held = len(records(unseen_dir / "valid_unseen.jsonl.gz"))
+    assert held > 12 and src["other_episodes"] == held - 1  # every trajectory of the floor plan but its own
 
 
 def test_seen_floor_plans_keep_their_own_route(data_dir: Path) -> None:
@@ -137,7 +138,7 @@ def test_read_only_verbs_accept_valid_unseen(unseen_dir: Path, tmp_path: Path) -
     out = tmp_path / "gold.jsonl"
     assert main(["segment", "--method", "gold", "--split", "valid_unseen", "--data", str(unseen_dir),
                  "--out", str(out)]) == 0
-    assert len(out.read_text().splitlines()) >= 31
+    assert len(out.read_text().splitlines()) >= len(records(unseen_dir / "valid_unseen.jsonl.gz"))
 
 
 def test_unseen_rules_open_the_start_hole_and_see_receptacles_by_their_contents(unseen_dir: Path) -> None:
