@@ -30,9 +30,10 @@ def obs_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 ONE_EPOCH = epochs_overrides(1)
 
-def seg_accuracy(run_dir: Path) -> dict[str, float]:
-    return {r["phase"]: r["unannotated"]["accuracy"] for r in read_metrics(run_dir)
-            if r.get("event") == "segmentation" and "unannotated" in r}
+def seg_accuracy(run_dir: Path, demos: str = "unannotated") -> dict[str, float]:
+    """Segmentation accuracy against gold of the run's `demos` ("unannotated" or "annotated") per phase."""
+    return {r["phase"]: r[demos]["accuracy"] for r in read_metrics(run_dir)
+            if r.get("event") == "segmentation" and demos in r}
 
 
 def params(run_dir: Path, name: str) -> dict[str, torch.Tensor]:
@@ -44,21 +45,31 @@ def params(run_dir: Path, name: str) -> dict[str, torch.Tensor]:
     return torch.load(next((run_dir / "models" / name).glob("*.pt")), map_location="cpu")
 
 
-def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache: Path, data_dir: Path,
-                                                       monkeypatch: pytest.MonkeyPatch) -> None:
-    # A weak first segmentation (3 free states, a boundary where navigation and interaction alternate: 82% on
-    # train, boundaries often one action off) that Algorithm 1 must improve on. (sl3's default HMM is already
-    # at 93% on train; the paper's plain one cuts at nearly every action, and with the number of segments of
-    # unannotated demos fixed by it the DP cannot recover.)
+def _weak_hmm_micro_run(out: Path, obs_cache: Path | None, monkeypatch: pytest.MonkeyPatch,
+                        data: Path | None = None) -> tuple[Path, object]:
+    """The micro preset from a weak first segmentation (3 free states, a boundary where navigation and
+    interaction alternate) that Algorithm 1 must improve on; (the run, its config). (sl3's default HMM is
+    already at 93% on train; the paper's plain one cuts at nearly every action, and with the number of
+    segments of unannotated demos fixed by it the DP cannot recover.)"""
     import sl3.train.sl3 as sl3_train
 
     monkeypatch.setattr(sl3_train, "hmm_config",
                         lambda name, seed: HMMConfig(n_states=3, interaction_states=None, n_init=1, seed=seed))
-    cfg = preset_config("micro")
-    run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
-    acc = seg_accuracy(run)
+    cfg = preset_config("micro", {"data.dir": str(data)} if data is not None else None)
+    return train(cfg, out, obs_cache=obs_cache), cfg
+
+
+def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """On the fixture the weak HMM finds no interaction state in the micro run's 15 episodes: it cuts no
+    demo at all, so unannotated demos keep their one segment (their count is fixed by it) and only the
+    annotated demos' alignment can improve. Those are cut into their K descriptions without gold (the HMM's
+    cuts adjusted to K), and the DP of Algorithm 2 with the learned pi_E must align them better: 51.8% of
+    actions in the right segment after the HMM, 76.5% after the first iteration's DP."""
+    run, cfg = _weak_hmm_micro_run(tmp_path / "run", obs_cache, monkeypatch)
+    acc = seg_accuracy(run, "annotated")
     assert set(acc) == {"it1.segment", "it2.segment"}
-    assert acc["it2.segment"] > acc["it1.segment"], acc
+    assert acc["it2.segment"] > acc["it1.segment"] + 0.1, acc
     for p in ["config.json", "manifest.json", "metrics.jsonl", "state.json", "segmentations/it1.jsonl",
               "segmentations/it2.jsonl", "models/controller/config.json", "models/executor/config.json",
               "models/proposal/config.json"]:
@@ -66,6 +77,17 @@ def test_micro_run_improves_on_its_hmm_initialisation(tmp_path: Path, obs_cache:
     assert RunState.load(run).done == phases(cfg)  # the phases Algorithm 1 ran are those state.json checks
     epochs = [r for r in read_metrics(run) if "epoch" in r]
     assert {r["model"] for r in epochs} == {"q", "pi_C", "pi_E"}
+
+
+def test_micro_run_improves_the_unannotated_segmentation_on_full_train(
+        tmp_path: Path, full_data: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """On the full train split the micro run's 15 episodes (another draw) give the weak HMM an interaction
+    state, and the unannotated demos' segmentation, whose segment counts it fixes, improves too (7.8% ->
+    10.0%: the HMM's counts are often wrong, which the accuracy of index-matched segments punishes)."""
+    run, _ = _weak_hmm_micro_run(tmp_path / "run", None, monkeypatch, data=full_data)  # its own replay
+    acc = seg_accuracy(run)
+    assert set(acc) == {"it1.segment", "it2.segment"}
+    assert acc["it2.segment"] > acc["it1.segment"], acc
 
 
 @pytest.fixture(scope="module")
