@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-
 from pathlib import Path
 
-from sl3.alfred.records import Trajectory, Subgoal
+from sl3.alfred.records import Subgoal, Trajectory
 from sl3.sim.scene import SceneLibrary
 from sl3.sim.world import World, to_act
 from sl3.sim.tasks import goal_conditions, goal_satisfied, subgoal_classes, subgoal_satisfied
