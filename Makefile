@@ -9,14 +9,21 @@ $(BIN)/activate:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 
-.PHONY: install install-test reproduce test lint
-install: $(BIN)/activate
+# Installs are stamped, so that a second `make test` needs no network; a changed pyproject.toml installs again.
+$(VENV)/.installed: $(BIN)/activate pyproject.toml
 	$(BIN)/pip install -q $(TORCH_PIN)
 	$(BIN)/pip install -q -e .
+	touch $@
 
-install-test: $(BIN)/activate
+$(VENV)/.installed-test: $(BIN)/activate pyproject.toml
 	$(BIN)/pip install -q $(TORCH_PIN)
 	$(BIN)/pip install -q -e '.[test]'
+	touch $@
+
+.PHONY: install install-test reproduce test lint
+install: $(VENV)/.installed
+
+install-test: $(VENV)/.installed-test
 
 # fetch ALFRED only where sl3 finds no data directory (`sl3 data where` exits 1)
 reproduce: install
