@@ -84,16 +84,16 @@ FILE_PROGRESS_INTERVAL = 30.0
 
 
 def progress(iterable: Iterable[T] | None = None, *, desc: str, total: int | None = None, unit: str = "it",
-             disable: bool = False, leave: bool = True, unit_scale: bool = False) -> tqdm:
+             disable: bool = False, leave: bool = True, unit_scale: bool = False, initial: int = 0) -> tqdm:
     """A progress bar on stderr: tqdm's live bar on a terminal; elsewhere (a file, a pipe, CI) one plain line
     every `FILE_PROGRESS_INTERVAL` seconds, so that a log stays readable. Off on every rank but 0."""
     stream = sys.stderr
     disable = disable or int(os.environ.get("RANK", "0")) != 0
     if stream.isatty():
         return tqdm(iterable, desc=desc, total=total, unit=unit, file=stream, disable=disable, leave=leave,
-                    unit_scale=unit_scale)
+                    unit_scale=unit_scale, initial=initial)
     return _FileBar(iterable, desc=desc, total=total, unit=unit, file=_LineFrames(stream), disable=disable,
-                    unit_scale=unit_scale,
+                    unit_scale=unit_scale, initial=initial,
                     leave=True, ascii=True, ncols=100, mininterval=FILE_PROGRESS_INTERVAL,
                     maxinterval=FILE_PROGRESS_INTERVAL)
 

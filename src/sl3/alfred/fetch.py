@@ -155,8 +155,7 @@ def download(d: Download, downloads: Path, *, retries: int = 4, timeout: float =
                 length = r.headers.get("Content-Length")
                 total = have + int(length) if length is not None else None
                 with open(part, "ab" if have else "wb") as f, progress(
-                        desc=d.filename, total=total, unit="B", unit_scale=True, leave=False) as bar:
-                    bar.update(have)
+                        desc=d.filename, total=total, unit="B", unit_scale=True, leave=False, initial=have) as bar:
                     while chunk := r.read(_CHUNK):
                         f.write(chunk)
                         got += len(chunk)
