@@ -1,4 +1,4 @@
-"""Exceptions that the CLI maps to exit codes (2: bad input or usage, 1: anything else)."""
+"""Exceptions that the CLI maps to exit codes (2: bad input, usage or storage; 128 + signal: stopped; 1: anything else)."""
 
 from __future__ import annotations
 
@@ -13,3 +13,17 @@ class UsageError(SL3Error):
 
 class DataError(SL3Error):
     """Bad or missing input data (exit code 2). The message names the file, the record and the rule."""
+
+
+class StorageError(SL3Error):
+    """A write that the storage refused (no space, read-only, no permission, over quota, a vanished directory):
+    exit code 2. The message names the path, the cause and what to do."""
+
+
+class Stopped(SL3Error):
+    """A run stopped by a signal (SIGINT, SIGTERM) at a safe point. `signum` gives the exit code (128 + signum);
+    the message says how to resume."""
+
+    def __init__(self, message: str, signum: int) -> None:
+        super().__init__(message)
+        self.signum = signum

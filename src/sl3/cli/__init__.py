@@ -18,7 +18,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from sl3.errors import DataError, UsageError
+from sl3.errors import DataError, StorageError, Stopped, UsageError
 
 # The verb groups; each module imports its heavy dependencies inside its handlers, so that `sl3 data`
 # does not pay for importing torch.
@@ -76,10 +76,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         rc = args.func(args)
         return int(rc or 0)
-    except (UsageError, DataError) as exc:
+    except (UsageError, DataError, StorageError) as exc:
         # one line, whatever the message quotes (a parser's multi-line report, a value with a newline)
         print(f"sl3: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    except Stopped as exc:
+        print(f"sl3: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print("sl3: interrupted", file=sys.stderr)
         return 1
