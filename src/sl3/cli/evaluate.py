@@ -170,15 +170,30 @@ def _curves(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    import signal
+
+    from sl3.errors import Stopped
+    from sl3.train.stop import stop_on_signals
+
+    if args.jobs > 1 and not args.experiments:
+        raise UsageError("--jobs runs the --experiments in parallel; the report's variants train one at a time")
+    out = Path(args.out or f"runs/reproduce-{args.preset}")
+    # a stop anywhere (each run's training stops at a safe point, sl3.train.stop) resumes by running this again
+    hint = f"resume with `sl3 reproduce --preset {args.preset} --out {out}` and the same other flags"
+    try:
+        with stop_on_signals(hint):
+            return _reproduce_in(args, out)
+    except Stopped as exc:  # a run's own line says `sl3 train --resume RUN`: the whole reproduce resumes instead
+        raise Stopped(f"stopped by {signal.Signals(exc.signum).name}; {hint}", exc.signum) from None
+
+
+def _reproduce_in(args: argparse.Namespace, out: Path) -> int:
     from sl3.cli import emit
     from sl3.evaluate.report import reproduce
 
     from sl3.evaluate.report_inputs import check_runs, drop_damaged_results
     from sl3.train.config import epochs_overrides
 
-    if args.jobs > 1 and not args.experiments:
-        raise UsageError("--jobs runs the --experiments in parallel; the report's variants train one at a time")
-    out = Path(args.out or f"runs/reproduce-{args.preset}")
     check_runs(out)  # a damaged trained run stops here, with what to do
     drop_damaged_results(out, args.split)  # a damaged cached evaluation is computed again
 

@@ -112,5 +112,8 @@ def _train(args: argparse.Namespace) -> int:
 def _check_new_run_dir(out: Path) -> None:
     """--out must be new, empty or a run directory (which train() resumes or refuses): sl3 never scatters a
     run's files among someone else's."""
-    if out.is_dir() and not (out / "config.json").exists() and any(out.iterdir()):
+    from sl3.train.lock import LOCK_FILES
+
+    # the writer lock's own files (a training that failed before writing anything leaves them) hold no run
+    if out.is_dir() and not (out / "config.json").exists() and any(p.name not in LOCK_FILES for p in out.iterdir()):
         raise UsageError(f"--out {out}: the directory exists, is not empty and holds no run; choose a new --out")

@@ -20,6 +20,7 @@ from sl3.evaluate.agent import Agent
 from sl3.evaluate.config import SECTIONS, EvalConfig
 from sl3.logs import summary
 from sl3.train.config import TrainConfig
+from sl3.train.lock import live_writer, training_note
 from sl3.interface.registry import make as make_domain
 from sl3.policies import policy_class
 
@@ -40,7 +41,10 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
     cfg = TrainConfig.load(cpath)
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(data))
     policy = policy_class(cfg.algorithm.policy).load(run_dir, domain.language)
-    policy.require_trained(run_dir)
+    try:
+        policy.require_trained(run_dir)
+    except UsageError as exc:  # an unfinished run: say so, and who is training it now if anyone is
+        raise UsageError(f"{exc}{training_note(run_dir)}") from None
     if device != "cpu":  # the models are read onto the cpu
         for _, model in policy.models():
             model.to(device)
@@ -50,9 +54,13 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
 def check_run_dir(run: str | Path, data: str | None = None) -> None:
     """The run directory's files are whole before any of them is used (sl3.train.rundir), and the
     domain's observations, as `load_agent` builds it with `data`, are as wide as those the run trained on."""
-    from sl3.train.rundir import check_observation_widths, check_run
+    from sl3.train.rundir import check_observation_widths, check_run, is_finished, phases
 
-    cfg, _ = check_run(Path(run), logs=False)
+    cfg, state = check_run(Path(run), logs=False)
+    if not is_finished(Path(run), cfg, state) and live_writer(Path(run)) is not None:
+        # read as it is now, never waited for: the models it holds are those of its last finished phase
+        log.warning("%s has not finished training (phases done: %d of %d)%s; using the models it holds now",
+                    run, len(state.done), len(phases(cfg)), training_note(Path(run)))
     check_observation_widths(Path(run), make_domain(cfg.data.domain, **cfg.data.domain_settings(data)).observation_spec)
 
 

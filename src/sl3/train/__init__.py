@@ -8,6 +8,8 @@
 - `sl3.train.rundir`: the run directory (phases, checkpoints, progress records, the readers that explain damage);
 - `sl3.train.fit`: one model fit to convergence (batches, precision, early stopping);
 - `sl3.train.examples`: each model's training examples and objective;
+- `sl3.train.lock`, `sl3.train.stop`: one writer per run directory; SIGINT / SIGTERM stop a training at a safe
+  point;
 - `sl3.train.setup`, `sl3.train.manifest`, `sl3.train.distributed`: a run's data and fresh models, the split,
   data parallelism under torchrun.
 """

@@ -37,6 +37,7 @@ import torch
 from sl3.logs import progress
 from sl3.train.distributed import World, all_reduce_grads, all_reduce_sum
 from sl3.train.rundir import EpochCheckpoints, MetricsLog
+from sl3.train.stop import deferred_signals
 
 logger = logging.getLogger(__name__)
 
@@ -179,7 +180,8 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
     b = settings.batch_size
     size = getattr(fn, "size", None)
     sizes = [size(x) for x in train] if settings.bucket_by_length and size is not None else None
-    saved = checkpoints.load(name) if checkpoints else None
+    with deferred_signals():  # the reader takes any error, a stop included, for a damaged checkpoint
+        saved = checkpoints.load(name) if checkpoints else None
     if saved is not None:
         model.load_state_dict(saved["model"])
         if saved["finished"]:
@@ -198,10 +200,11 @@ def _fit(model: Any, fn: LikelihoodFn, train: Sequence[Any], dev: Sequence[Any],
 
     def save(finished: bool) -> None:
         if checkpoints:
-            checkpoints.save(name, {"model": model.state_dict(), "optimizer": opt.state_dict(),
-                                    "generator": gen.get_state(), "best": best, "best_state": best_state,
-                                    "bad_epochs": bad_epochs, "epoch": epochs_run, "finished": finished,
-                                    "scaler": scaler.state_dict() if scaler is not None else None})
+            with deferred_signals():  # the temp file and its rename: a stop waits for the whole checkpoint
+                checkpoints.save(name, {"model": model.state_dict(), "optimizer": opt.state_dict(),
+                                        "generator": gen.get_state(), "best": best, "best_state": best_state,
+                                        "bad_epochs": bad_epochs, "epoch": epochs_run, "finished": finished,
+                                        "scaler": scaler.state_dict() if scaler is not None else None})
 
     for epoch in range(epochs_run + 1, settings.max_epochs + 1):
         if bad_epochs >= settings.patience:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -19,6 +20,7 @@ from sl3.interface.registry import make as make_domain
 from sl3.policies import Policy, policy_class
 from sl3.train.config import TrainConfig, require_device
 from sl3.train.distributed import World, barrier, init_world
+from sl3.train.lock import writer_lock
 from sl3.train.rundir import (  # noqa: F401 - phases: part of this module's API
     MetricsLog,
     RunState,
@@ -30,6 +32,7 @@ from sl3.train.rundir import (  # noqa: F401 - phases: part of this module's API
 )
 from sl3.train.setup import build_policy, prepare_data
 from sl3.train.sl3 import SL3Trainer
+from sl3.train.stop import check_stop, deferred_signals, stop_on_signals
 from sl3.train.whole_demo import WholeDemoTrainer
 
 log = logging.getLogger(__name__)
@@ -45,19 +48,40 @@ def run_domain(cfg: TrainConfig) -> Domain:
 
 def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume: bool = False,
           stop_after: str | None = None, obs_cache: Path | None = None, world: World | None = None) -> Path:
-    """Train (or continue) the run in `run_dir` on `domain` (default: the config's). Returns run_dir."""
+    """Train (or continue) the run in `run_dir` on `domain` (default: the config's). Returns run_dir.
+
+    For the whole training this process holds the run's writer lock (`sl3.train.lock`: a second writer gets
+    one `RunLocked` line naming this one) and SIGINT / SIGTERM stop it as `Stopped` (`sl3.train.stop`), whose
+    line says how to resume."""
     cfg.validate()
     require_device(cfg)  # e.g. a run made on a GPU machine, resumed on one without
     world = world or init_world(cfg.device)
     run_dir = Path(run_dir)
+    if resume and not (run_dir / "config.json").exists():  # checked before the lock would create run_dir
+        raise UsageError(f"--resume {run_dir}: no config.json there (not a run directory)")
+    # rank 0 holds the lock for its whole job: the other ranks write only what rank 0's barriers let them
+    with writer_lock(run_dir, enabled=world.is_main), \
+            stop_on_signals(f"resume with `sl3 train --resume {run_dir}`"):
+        return _train(cfg, run_dir, domain, resume, stop_after, obs_cache, world)
+
+
+class StoppableMetrics(MetricsLog):
+    """The run's metrics log, each record a safe point to stop at (`sl3.train.stop.check_stop`): a signal
+    whose `Stopped` some `except Exception` swallowed still stops the run at the next record."""
+
+    def log(self, **record: Any) -> None:
+        check_stop()
+        super().log(**record)
+
+
+def _train(cfg: TrainConfig, run_dir: Path, domain: Domain | None, resume: bool, stop_after: str | None,
+           obs_cache: Path | None, world: World) -> Path:
     # Two processes on two cores each wanting two threads thrash (measured 8x slower): one thread a rank.
     threads = cfg.num_threads or (1 if world.active else None)
     if threads:
         torch.set_num_threads(threads)
     cpath = run_dir / "config.json"
     if resume:
-        if not cpath.exists():
-            raise UsageError(f"--resume {run_dir}: no config.json there (not a run directory)")
         # every file the run holds is validated before anything is read for real or written
         saved, saved_state = check_run(run_dir)
         if saved.to_json() != cfg.to_json():
@@ -77,13 +101,14 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
         cfg.save(cpath)
     barrier(world)
     state = RunState.load(run_dir)
-    metrics = MetricsLog(run_dir / "metrics.jsonl", enabled=world.is_main)
+    metrics = StoppableMetrics(run_dir / "metrics.jsonl", enabled=world.is_main)
     t0 = time.time()
     data = prepare_data(cfg, run_dir, domain, obs_cache, world)
     cls = policy_class(cfg.algorithm.policy)
     policy: Policy
     if state.done and all((run_dir / "models" / n).exists() for n in cls.model_names):
-        policy = cls.load(run_dir, domain.language)
+        with deferred_signals():  # the model reader reports any error, a stop included, as a damaged model
+            policy = cls.load(run_dir, domain.language)
     else:
         policy = build_policy(data, cls)
     for _, m in policy.models():

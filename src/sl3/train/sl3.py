@@ -66,6 +66,7 @@ from sl3.train.rundir import (
     seed_everything,
 )
 from sl3.train.setup import RunData
+from sl3.train.stop import deferred_signals
 
 log = logging.getLogger(__name__)
 
@@ -621,17 +622,20 @@ class SL3Trainer:
                 return
 
     def checkpoint(self, phase: str, state: RunState, wrote_models: bool) -> None:
-        if self.world.is_main:
-            if phase.endswith((".segment", ".label")):
-                order = [d.demo_id for d in self.data.all_demos if d.demo_id in self.segs]
-                write_segmentations(self.seg_path(phase), (self.segs[i] for i in order),
-                                    self.data.segmentations_header)
-            if wrote_models:
-                self.policy.save(self.run_dir)
-            state.done.append(phase)
-            state.save(self.run_dir)
-        barrier(self.world)
-        self.epoch_checkpoints(phase).clear()  # the phase's own checkpoint holds everything now
+        # one commit: a signal waits for its end (sl3.train.stop), so a stop never leaves a model directory
+        # swapped out halfway or a phase's records without its state
+        with deferred_signals():
+            if self.world.is_main:
+                if phase.endswith((".segment", ".label")):
+                    order = [d.demo_id for d in self.data.all_demos if d.demo_id in self.segs]
+                    write_segmentations(self.seg_path(phase), (self.segs[i] for i in order),
+                                        self.data.segmentations_header)
+                if wrote_models:
+                    self.policy.save(self.run_dir)
+                state.done.append(phase)
+                state.save(self.run_dir)
+            barrier(self.world)
+            self.epoch_checkpoints(phase).clear()  # the phase's own checkpoint holds everything now
 
     def epoch_checkpoints(self, phase: str) -> EpochCheckpoints:
         return EpochCheckpoints(self.run_dir / "checkpoints" / phase, self.world)

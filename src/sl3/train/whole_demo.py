@@ -17,6 +17,7 @@ from sl3.train.examples import PlanExample, SegmentExample, controller_ll, execu
 from sl3.train.fit import FitSettings, fit, fits_summary
 from sl3.train.rundir import EpochCheckpoints, MetricsLog, RunState, phase_seed, seed_everything
 from sl3.train.setup import RunData
+from sl3.train.stop import deferred_signals
 
 log = logging.getLogger(__name__)
 
@@ -62,10 +63,11 @@ class WholeDemoTrainer:
         log.info("[%s] %s: %d whole-demonstration examples", phase, pol.name, len(train))
         fits.append(fit(pol.executor, executor_ll(d.store), train, dev, self.settings(seed + 2, cfg.optim.max_epochs),
                         "pi_E", self.log, self.world, phase, ck))
-        if self.world.is_main:
-            pol.save(self.run_dir)
-            state.done.append(phase)
-            state.save(self.run_dir)
-        barrier(self.world)
-        ck.clear()
+        with deferred_signals():  # one commit, as SL3Trainer.checkpoint's
+            if self.world.is_main:
+                pol.save(self.run_dir)
+                state.done.append(phase)
+                state.save(self.run_dir)
+            barrier(self.world)
+            ck.clear()
         summary(log, f"{phase}: {pol.name} on {len(train)} whole demonstrations, {fits_summary(fits)}")
