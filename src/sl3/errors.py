@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 class SL3Error(Exception):
     """Base class of sl3's own errors."""
@@ -17,7 +19,13 @@ class DataError(SL3Error):
 
 class StorageError(SL3Error):
     """A write that the storage refused (no space, read-only, no permission, over quota, a vanished directory):
-    exit code 2. The message names the path, the cause and what to do."""
+    exit code 2. The message names the path, the cause and what to do; `sl3.io.storage_error` builds it from the
+    OSError, ending with `RERUN`, which the CLI replaces with the command's own next step (`sl3 train --resume
+    RUN` for a training run). `path` and `errno` say which file and which fault, when known."""
+
+    RERUN = "run the command again"
+    path: Path | None = None
+    errno: int | None = None
 
 
 class Stopped(SL3Error):

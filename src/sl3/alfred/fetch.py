@@ -41,7 +41,7 @@ from typing import Any
 from sl3.alfred.official import convert
 from sl3.alfred.official_constants import write_constants_json
 from sl3.errors import DataError, UsageError
-from sl3.io import atomic_write_text
+from sl3.io import atomic_write_text, copy_file, copy_tree, make_dir, remove_file, remove_tree, storage_errors
 from sl3.logs import progress
 
 log = logging.getLogger(__name__)
@@ -138,7 +138,7 @@ def _offline_hint(d: Download) -> str:
 def download(d: Download, downloads: Path, *, retries: int = 4, timeout: float = 60.0, backoff: float = 1.0) -> Path:
     """`downloads/<filename>`, downloaded unless already there: resumed from `<filename>.part` (HTTP Range) after
     a cut connection, in this call or an earlier one; its sha256 checked when pinned."""
-    downloads.mkdir(parents=True, exist_ok=True)
+    make_dir(downloads)
     final = downloads / d.filename
     if final.exists() and (d.sha256 is None or sha256_file(final) == d.sha256):
         return final
@@ -154,7 +154,8 @@ def download(d: Download, downloads: Path, *, retries: int = 4, timeout: float =
                     have = 0
                 length = r.headers.get("Content-Length")
                 total = have + int(length) if length is not None else None
-                with open(part, "ab" if have else "wb") as f, progress(
+                # a full disk is a StorageError, which the retries below (for the network's OSErrors) let pass
+                with storage_errors(part), open(part, "ab" if have else "wb") as f, progress(
                         desc=d.filename, total=total, unit="B", unit_scale=True, leave=False, initial=have) as bar:
                     while chunk := r.read(_CHUNK):
                         f.write(chunk)
@@ -179,10 +180,11 @@ def download(d: Download, downloads: Path, *, retries: int = 4, timeout: float =
             time.sleep(backoff * failures)
     digest = sha256_file(part)
     if d.sha256 is not None and digest != d.sha256:
-        part.unlink()
+        remove_file(part)
         raise DataError(f"{d.url}: sha256 {digest} is not the pinned {d.sha256} (a damaged or different file; "
                         "the partial download was removed, run the command again)")
-    os.replace(part, final)
+    with storage_errors(final):
+        os.replace(part, final)
     return final
 
 
@@ -206,7 +208,8 @@ def _extract_trajectories(archive: Path, splits: Sequence[str], into: Path) -> P
                 raise DataError(f"{archive}: no json_2.1.0/<split>/<task>/<trial>/traj_data.json of "
                                 f"{', '.join(splits)} (not ALFRED's json_2.1.0 archive?)")
             log.info("extracting %d trajectories from %s", len(names), archive.name)
-            z.extract(path=into, targets=names)
+            with storage_errors(into):  # a full disk: a StorageError, not "not a readable archive" below
+                z.extract(path=into, targets=names)
     except (py7zr.Bad7zFile, EOFError, OSError) as exc:
         if isinstance(exc, DataError):
             raise
@@ -219,7 +222,7 @@ def _extract_repository(archive: Path, into: Path) -> tuple[Path, Path, Path | N
 
     Members are read and written by their base name only, so no path in the archive can write outside `into`."""
     layouts = into / "layouts"
-    layouts.mkdir(parents=True)
+    make_dir(layouts)
     constants = licence = None
     try:
         with tarfile.open(archive, mode="r:*") as tar:
@@ -238,7 +241,8 @@ def _extract_repository(archive: Path, into: Path) -> tuple[Path, Path, Path | N
                     continue
                 src = tar.extractfile(m)
                 assert src is not None  # a regular file
-                with src, open(target, "wb") as f:
+                # a full disk: a StorageError, not "not a readable archive" below
+                with src, storage_errors(target), open(target, "wb") as f:
                     shutil.copyfileobj(src, f)
     except (tarfile.TarError, EOFError, OSError) as exc:
         raise DataError(f"{archive}: not a readable tar.gz archive ({exc}); delete it and fetch again") from exc
@@ -298,15 +302,14 @@ def fetch(to: Path, splits: Sequence[str] = SPLITS, from_path: Path | None = Non
         import platformdirs
 
         downloads = platformdirs.user_cache_path("sl3", appauthor=False) / "downloads"
-    to.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(to.parent)
     tmp = to.parent / f".{to.name}.fetch-{os.getpid()}"
     work = to.parent / f".{to.name}.extract-{os.getpid()}"
     report = FetchReport(to=str(to))
     try:
         for d in (tmp, work):
-            if d.exists():
-                shutil.rmtree(d)
-        tmp.mkdir()
+            remove_tree(d)
+        make_dir(tmp)
         archives = {}
         for key, d in (("trajectories", sources.trajectories), ("repository", sources.repository)):
             local = _from_path(from_path, d)
@@ -315,19 +318,19 @@ def fetch(to: Path, splits: Sequence[str] = SPLITS, from_path: Path | None = Non
             report.archives[key] = {"url": d.url, "file": str(path), "sha256": _check_archive(path, d),
                                     "from": "--from" if local is not None else "download"}
         layouts, constants_py, licence = _extract_repository(archives["repository"], work / "repository")
-        shutil.copytree(layouts, tmp / "layouts")
+        copy_tree(layouts, tmp / "layouts")
         write_constants_json(constants_py, tmp / "constants.json")
         if licence is not None:
-            shutil.copy2(licence, tmp / "LICENSE")
+            copy_file(licence, tmp / "LICENSE")
         json_root = _extract_trajectories(archives["trajectories"], splits, work / "trajectories")
         convert(json_root, tmp, list(splits))
         _verify(tmp, splits, sources.pins, report)
         atomic_write_text(tmp / "SOURCES.json", json.dumps(
             {"made_by": "sl3 data fetch", "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
              "alfred_commit": ALFRED_COMMIT, **asdict(report)}, indent=1))
-        if to.exists():
-            shutil.rmtree(to)
-        os.replace(tmp, to)
+        remove_tree(to)
+        with storage_errors(to):
+            os.replace(tmp, to)
     finally:
         for d in (tmp, work):
             if d.exists():

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import gzip
 import json
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from sl3.alfred.data import LoadResult, RawRecord, validate_records
 from sl3.errors import DataError
-from sl3.io import atomic_write
+from sl3.io import atomic_write, copy_file, copy_tree, make_dir
 
 
 def find_json_root(official_dir: Path) -> Path:
@@ -116,8 +115,7 @@ def convert(official_dir: Path | str, out_dir: Path | str, splits: list[str] | N
     converted data is the original data). `layouts_from`: a directory with `layouts/` and `constants.json`
     to copy beside the converted splits (ALFRED ships them apart from json_2.1.0).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dir(out_dir)
     counts: dict[str, int] = {}
     for split in splits or official_splits(Path(official_dir)):
         n = [0]
@@ -136,7 +134,7 @@ def convert(official_dir: Path | str, out_dir: Path | str, splits: list[str] | N
     if layouts_from is not None:
         src = Path(layouts_from)
         if (src / "layouts").is_dir():
-            shutil.copytree(src / "layouts", out / "layouts", dirs_exist_ok=True)
+            copy_tree(src / "layouts", out / "layouts", dirs_exist_ok=True)
         if (src / "constants.json").exists():
-            shutil.copy2(src / "constants.json", out / "constants.json")
+            copy_file(src / "constants.json", out / "constants.json")
     return counts

@@ -2,8 +2,9 @@
 
 Conventions for every sub-command: `--data DIR` and `--split NAME` wherever data is read, `--out PATH`
 wherever results are written; commands that print figures take `--json` and then print exactly one JSON
-object on stdout (logs and progress go to stderr). Exit code 0 on success, 2 for bad input or usage,
-1 for anything else.
+object on stdout (logs and progress go to stderr). Exit code 0 on success, 2 for bad input, usage or a
+storage fault (a full disk, a read-only filesystem, ...: one line naming the path, the cause and what to do),
+128 + signal when stopped, 1 for anything else.
 
 Each verb group is a module of this package with a `register(subparsers)` function.
 """
@@ -16,6 +17,7 @@ import json
 import sys
 import traceback
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from sl3.errors import DataError, StorageError, Stopped, UsageError
@@ -55,10 +57,28 @@ def emit(result: dict[str, Any], as_json: bool, render: Callable[[dict[str, Any]
     sys.stdout.flush()
 
 
+def _next_step(args: argparse.Namespace | None) -> str:
+    """What to run once a storage fault is fixed: a training run that has its config resumes from its last
+    checkpoint; anything else runs again."""
+    if args is not None and getattr(args, "verb", None) == "train":
+        run = getattr(args, "resume", None) or getattr(args, "out", None)
+        if run is not None and (Path(run) / "config.json").is_file():
+            return f"`sl3 train --resume {run}`"
+    return StorageError.RERUN
+
+
+def _storage_line(exc: StorageError, args: argparse.Namespace | None) -> str:
+    msg = " ".join(str(exc).split())
+    if msg.endswith(StorageError.RERUN):
+        msg = msg[: -len(StorageError.RERUN)] + _next_step(args)
+    return msg
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from sl3.logs import setup_logging
 
     setup_logging()
+    args: argparse.Namespace | None = None
     try:
         parser = build_parser()
         args, extra = parser.parse_known_args(argv)
@@ -76,7 +96,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         rc = args.func(args)
         return int(rc or 0)
-    except (UsageError, DataError, StorageError) as exc:
+    except StorageError as exc:
+        print(f"sl3: error: {_storage_line(exc, args)}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        # the safety net under sl3.io's primitives: a storage fault raised by a write that bypassed them (or
+        # by a library writing for sl3) still ends in the one line, not a traceback
+        from sl3.io import is_storage_fault, storage_error
+
+        if not is_storage_fault(exc):
+            traceback.print_exc(file=sys.stderr)
+            print(f"sl3: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            return 1
+        print(f"sl3: error: {_storage_line(storage_error(exc), args)}", file=sys.stderr)
+        return 2
+    except (UsageError, DataError) as exc:
         # one line, whatever the message quotes (a parser's multi-line report, a value with a newline)
         print(f"sl3: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

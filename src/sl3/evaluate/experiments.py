@@ -22,6 +22,7 @@ from typing import Any, Sequence
 
 from sl3.evaluate import paper
 from sl3.evaluate.tables import avg_rate, md_table
+from sl3.io import atomic_write_text, make_dir
 
 FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
@@ -151,8 +152,7 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
     """
     from sl3.train.config import preset_config
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dir(out)
     base = preset_config(preset, extra or {})
     exps = experiments_for(base.model.backbone != "tiny", fractions,
                            (base.optim.max_epochs, base.optim.controller_epochs))
@@ -165,7 +165,7 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
             found.setdefault(name, {})[seed] = value
         summary.clear()
         summary.update(summarise(preset, split, limit, seeds, exps, found))
-        (out / "experiments.json").write_text(json.dumps(summary, indent=1))
+        atomic_write_text(out / "experiments.json", json.dumps(summary, indent=1))
         write_experiments_report(out, summary)
 
     if jobs == 1:
@@ -224,5 +224,5 @@ def write_experiments_report(out: Path, summary: dict[str, Any]) -> Path:
                   "Mean over seeds (line), each seed (dots); the paper's Table 3 rows as diamonds where it has one.",
                   ""]
     path = out / "experiments.md"
-    path.write_text("\n".join(lines))
+    atomic_write_text(path, "\n".join(lines))
     return path

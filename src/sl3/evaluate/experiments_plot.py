@@ -10,6 +10,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from sl3.evaluate import paper
+from sl3.io import save_figure
 
 _FRACTION = re.compile(r"^\(SL\)\^3 \(([\d.]+)%\)$")
 
@@ -40,7 +41,7 @@ def write_supervision_seeds(summary: dict[str, Any], path: Path) -> Path | None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)
     return path
 
 

@@ -17,6 +17,7 @@ from sl3.evaluate import paper
 from sl3.evaluate.metrics import type_mean
 from sl3.evaluate.segfigure import Panel, Row, draw_segmentations
 from sl3.evaluate.tables import COLUMNS, avg_rate, with_ci
+from sl3.io import save_figure
 
 DPI = 110
 
@@ -196,7 +197,7 @@ def segmentation_panels(run_dir: Path, data: str | None = None, count: int = 3) 
 def _save(fig: Figure | None, path: Path) -> Path | None:
     if fig is None:
         return None
-    fig.savefig(path, dpi=DPI)
+    save_figure(fig, path, dpi=DPI)
     return path
 
 

@@ -20,6 +20,7 @@ from sl3.evaluate.tables import (COLUMNS, FULL_HEADER, avg_rate, counts_row, lad
 from sl3.policies import policy_class
 from sl3.train.rundir import RunState, read_metrics
 from sl3.train.config import TrainConfig
+from sl3.io import atomic_write_text, make_dir
 
 
 log = logging.getLogger(__name__)
@@ -142,8 +143,7 @@ def evaluate_variant(run_dir: Path, out: Path, key: str, split: str, data: str |
                  path, run_dir)
     res = evaluate_run(run_dir, EvalConfig(split=split, data=data, limit=limit, sections=sections))
     res["made_of"] = {**made_of, "sections": list(sections)}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(res, indent=1))
+    atomic_write_text(path, json.dumps(res, indent=1))
     return res
 
 
@@ -164,8 +164,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
     """Train every variant of the preset (resuming unfinished runs), evaluate each on `split`, write the
     report. `extra`: config overrides applied to every run (e.g. fewer epochs)."""
     t0 = time.time()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dir(out)
     if limit is None:
         limit = default_limit(preset)
     results: dict[str, list[dict[str, Any]]] = {}
@@ -336,7 +335,7 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
     for f in figs:
         lines += [f"### {f.title}", "", f"![{f.title}]({f.path.name})", "", f.caption, ""]
     report = out / "report.md"
-    report.write_text("\n".join(lines))
+    atomic_write_text(report, "\n".join(lines))
     return report
 
 

@@ -16,6 +16,7 @@ from typing import Any
 from sl3.errors import UsageError
 from sl3.io import read_json
 from sl3.train.rundir import check_run
+from sl3.io import remove_file
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +69,7 @@ def drop_damaged_results(out: Path, split: str) -> list[str]:
             problem = eval_result_problem(res, split, wanted)
         if problem:
             log.warning("%s: damaged evaluation result (%s); it is computed again", path, problem)
-            path.unlink()
+            remove_file(path)
             dropped.append(f"{path}: {problem}")
     return dropped
 

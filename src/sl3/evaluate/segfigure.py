@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.text import Text
+from sl3.io import save_figure
 
 DPI = 110
 STEP_IN = 0.17  # inches per action: room for one rotated 7 pt action name per step
@@ -236,7 +237,7 @@ def draw_segmentations(panels: Sequence[Panel], path: Path | None = None) -> Dra
         if i < len(panels) - 1:
             ax.plot([0.1, width - 0.1], [top, top], color="0.8", lw=0.8)
     if path is not None:
-        fig.savefig(path, dpi=DPI)
+        save_figure(fig, path, dpi=DPI)
     return drawn
 
 

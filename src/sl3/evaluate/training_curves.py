@@ -12,6 +12,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from sl3.train.rundir import read_metrics
+from sl3.io import save_figure
 
 MODELS = ("pi_C", "pi_E", "q")
 
@@ -111,6 +112,5 @@ def write_curves(run_dir: Path, path: Path) -> Path | None:
     fig = curves_figure(training_curves(run_dir))
     if fig is None:
         return None
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path

@@ -19,6 +19,7 @@ from pathlib import Path
 from sl3.interface.actions import ActionLanguage, ActionSpec
 from sl3.errors import DataError
 from sl3.models.tokenizer import TextTokenizer
+from sl3.io import atomic_write_text
 
 STOP_TEXT = "stop"
 ACTION_VOCAB_FILE = "actions.json"
@@ -84,7 +85,7 @@ class ActionVocab:
         return self.specs[token - self.N_SPECIAL]
 
     def save(self, directory: Path) -> None:
-        (Path(directory) / ACTION_VOCAB_FILE).write_text(json.dumps([list(spec_key(s)) for s in self.specs]))
+        atomic_write_text(Path(directory) / ACTION_VOCAB_FILE, json.dumps([list(spec_key(s)) for s in self.specs]))
 
     @classmethod
     def load(cls, directory: Path) -> ActionVocab:

@@ -18,11 +18,12 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from safetensors import safe_open
-from safetensors.torch import load_model, save_model
+from safetensors.torch import _remove_duplicate_names, load_model
+from safetensors.torch import save as safetensors_bytes
 from torch import nn
 
 from sl3.errors import DataError, UsageError
-from sl3.io import read_json
+from sl3.io import atomic_write_bytes, atomic_write_text, make_dir, read_json
 from sl3.models.config import config_from_dict, config_to_dict
 from sl3.models.tokenizer import load_tokenizer
 
@@ -109,6 +110,19 @@ def check_model_dir(directory: str | Path, expect: str | None = None) -> dict[st
 SaveableT = TypeVar("SaveableT", bound="Saveable")
 
 
+def weights_bytes(model: nn.Module) -> bytes:
+    """The bytes safetensors' `save_model` writes (shared tensors stored once, named in the metadata), made
+    in memory so that sl3.io writes them: safetensors' own file writer reports a full disk as a
+    SafetensorError without the errno, or not at all (writing to /dev/full "succeeds")."""
+    state = model.state_dict()
+    metadata: dict[str, str] = {}
+    for kept, removed in _remove_duplicate_names(state).items():
+        for name in removed:
+            metadata.setdefault(name, kept)
+            del state[name]
+    return safetensors_bytes({k: v.contiguous() for k, v in state.items()}, metadata=metadata or None)
+
+
 class Saveable(nn.Module):
     """Mixin: subclasses define ``config_class`` and ``_from_saved(config, tokenizer, directory, **build)``."""
 
@@ -118,16 +132,15 @@ class Saveable(nn.Module):
     backbone: Any
 
     def save_pretrained(self, directory: str | Path) -> Path:
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
+        d = make_dir(directory)
         self.tokenizer.save(d)
         self.backbone.save_structure(d)
         self._save_extra(d)
-        save_model(self, str(d / WEIGHTS_FILE))
+        atomic_write_bytes(d / WEIGHTS_FILE, weights_bytes(self))
         # config.json last, with the digests of the other files, so that a damaged one is recognised
         meta = {"model": type(self).__name__, "format": FORMAT, "config": config_to_dict(self.config),
                 "files_sha256": file_digests(d)}
-        (d / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+        atomic_write_text(d / CONFIG_FILE, json.dumps(meta, indent=2) + "\n")
         return d
 
     def _save_extra(self, directory: Path) -> None:

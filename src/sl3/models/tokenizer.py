@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Protocol
 
 from sl3.errors import DataError
+from sl3.io import atomic_write_text
 
 _WORD_RE = re.compile(r"[a-z0-9]+|[^\sa-z0-9]")
 _SPACE_BEFORE_PUNCT = re.compile(r" ([.,;:!?])")
@@ -87,8 +88,7 @@ class WordTokenizer:
         return _SPACE_BEFORE_PUNCT.sub(r"\1", " ".join(toks))
 
     def save(self, directory: Path) -> None:
-        Path(directory).mkdir(parents=True, exist_ok=True)
-        (Path(directory) / WORD_VOCAB_FILE).write_text(json.dumps({"kind": "word", "vocab": self.itos}))
+        atomic_write_text(Path(directory) / WORD_VOCAB_FILE, json.dumps({"kind": "word", "vocab": self.itos}))
 
     @classmethod
     def load(cls, directory: Path) -> WordTokenizer:
@@ -130,8 +130,8 @@ class HFTokenizer:
 
     def save(self, directory: Path) -> None:
         d = Path(directory) / HF_TOKENIZER_DIR
-        self.tok.save_pretrained(str(d))
-        (d / "sl3_tokenizer.json").write_text(json.dumps({"kind": "hf", "bos_id": self.bos_id}))
+        self.tok.save_pretrained(str(d))  # into atomic_save_dir's temporary directory (a storage fault: its line)
+        atomic_write_text(d / "sl3_tokenizer.json", json.dumps({"kind": "hf", "bos_id": self.bos_id}))
 
     @classmethod
     def load(cls, directory: Path) -> HFTokenizer:

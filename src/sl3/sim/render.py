@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from sl3.io import atomic_write_bytes, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -88,8 +89,7 @@ def render_state(world: World, title: str = "") -> np.ndarray:
 def save_png(world: World, path: Path | str, title: str = "") -> Path:
     """A PNG of `render_state`'s picture at `path`."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _figure(world, title).savefig(path)
+    save_figure(_figure(world, title), path)
     return path
 
 
@@ -117,8 +117,7 @@ def save_episode_gif(
         if not ok:
             break
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:], duration=duration_ms, loop=0)
-    path.write_bytes(buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
     return path

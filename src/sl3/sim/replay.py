@@ -216,7 +216,6 @@ def write_observation_cache(path: Path | str, split: str, results: Sequence[Any]
     """Write the compact observations of `results` (anything with .task_id and .obs in TrajectoryReplay's
     form; those without obs are left out); `extra_meta` goes into the meta JSON beside the widths."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     res = [r for r in results if r.obs is not None]
     step_off = np.zeros(len(res) + 1, dtype=np.int64)
     states, counts, clss, rows = [], [], [], []

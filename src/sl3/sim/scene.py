@@ -9,6 +9,7 @@ from __future__ import annotations
 import gzip
 import hashlib
 import json
+import logging
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ import numpy as np
 from sl3.alfred.data import load_constants
 from sl3.alfred.records import Trajectory
 from sl3.alfred.splits import TRAINING_SPLITS
+from sl3.errors import StorageError
 from sl3.io import atomic_write, cache_dir
 from sl3.sim import unseen
 from sl3.sim.floorplan import (
@@ -30,6 +32,8 @@ from sl3.sim.floorplan import (
     parse_object_id,
     scenes_from_trajectories,
 )
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "CACHE_VERSION",
@@ -144,7 +148,6 @@ class SceneLibrary:
 
         self._scenes = build_scenes(self.data_dir, records())
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
             scenes = [_to_json(sc) for sc in self._scenes.values()]
 
             def write(tmp: Path) -> None:
@@ -152,8 +155,8 @@ class SceneLibrary:
                     json.dump(scenes, f)
 
             atomic_write(path, write)
-        except OSError:
-            pass  # caching is an optimisation only
+        except StorageError as exc:  # caching is an optimisation only: say so, and go on without it
+            log.warning("%s; the scenes are rebuilt from the data next time", exc)
         return self._scenes
 
     @property

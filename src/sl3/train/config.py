@@ -504,7 +504,7 @@ def parse_config(preset: str, args: list[str]) -> TrainConfig:
     base = {"preset": preset, **PRESETS[preset]}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"{preset}.json"
-        path.write_text(json.dumps(base))
+        atomic_write_text(path, json.dumps(base))
         try:
             cfg = draccus.parse(TrainConfig, config_path=path, args=args, exit_on_error=False)
         except draccus.utils.DraccusException as exc:  # its messages for union types span several lines

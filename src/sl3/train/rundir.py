@@ -19,24 +19,24 @@ an uninterrupted one. `check_run` validates every file before anything reads it 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import logging
 import math
-import os
 import random
-import shutil
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import torch
 
 from sl3.errors import DataError, UsageError
-from sl3.io import atomic_write_text, read_json
+from sl3.io import (AppendFile, append_text, atomic_write_bytes, atomic_write_text, read_json, remove_tree,
+                    truncate_file)
 from sl3.models.io import check_model_dir
 from sl3.policies import policy_class
 from sl3.segmentation.io import read_segmentations
@@ -121,12 +121,10 @@ class MetricsLog:
         if not self.enabled:
             return
         record = {"time_s": round(time.time() - self.t0, 2), **record}
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         if not self._repaired:
             drop_torn_tail(self.path)
             self._repaired = True
-        with open(self.path, "a", encoding="utf-8") as f:
-            f.write(json.dumps(record) + "\n")
+        append_text(self.path, json.dumps(record) + "\n")
 
 
 def drop_torn_tail(path: Path) -> None:
@@ -135,8 +133,7 @@ def drop_torn_tail(path: Path) -> None:
         return
     data = path.read_bytes()
     if data and not data.endswith(b"\n"):
-        with open(path, "r+b") as f:
-            f.truncate(data.rfind(b"\n") + 1)
+        truncate_file(path, data.rfind(b"\n") + 1)
 
 
 # metrics.jsonl is the run's log: no phase reads it back, so a broken line can go without harm
@@ -214,15 +211,17 @@ class EpochCheckpoints:
 
     def save(self, name: str, state: dict[str, Any]) -> None:
         if self.world.is_main:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            tmp = self.path(name).with_suffix(".pt.tmp")
-            torch.save(state, tmp)
-            os.replace(tmp, self.path(name))
+            # serialised in memory, then written atomically through sl3.io: torch's own zip writer reports a
+            # full disk as "enforce fail at inline_container.cc ... unexpected pos", hiding the errno and the
+            # path, and a failed write must leave the last good checkpoint in place for --resume
+            buf = io.BytesIO()
+            torch.save(state, buf)
+            atomic_write_bytes(self.path(name), buf.getvalue())
         barrier(self.world)
 
     def clear(self) -> None:
-        if self.world.is_main and self.directory.exists():
-            shutil.rmtree(self.directory)
+        if self.world.is_main:
+            remove_tree(self.directory)
         barrier(self.world)
 
 
@@ -264,7 +263,7 @@ class PhaseProgress:
         self.fingerprint = fingerprint
         self.flush_every = flush_every
         self.done: dict[str, Any] = self._read()
-        self._file: IO[str] | None = None
+        self._file: AppendFile | None = None
         self._last_flush = time.monotonic()
 
     def _header(self) -> dict[str, Any]:
@@ -300,13 +299,12 @@ class PhaseProgress:
         return done
 
     def __enter__(self) -> PhaseProgress:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        # rewritten with what was read, so a torn or foreign tail never stays behind the new records
-        with open(self.path, "w", encoding="utf-8") as f:
-            f.write(json.dumps(self._header()) + "\n")
-            for k, v in self.done.items():
-                f.write(json.dumps({"key": k, "value": v}) + "\n")
-        self._file = open(self.path, "a", encoding="utf-8")
+        # rewritten with what was read, so a torn or foreign tail never stays behind the new records (atomically:
+        # a full disk here must not cost the items an earlier attempt finished)
+        atomic_write_text(self.path, "".join([json.dumps(self._header()) + "\n"]
+                                             + [json.dumps({"key": k, "value": v}) + "\n"
+                                                for k, v in self.done.items()]))
+        self._file = AppendFile(self.path)
         if self.done:
             log.info("%s: %d items finished before the kill are reused", self.path, len(self.done))
         return self
@@ -323,8 +321,8 @@ class PhaseProgress:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         if self._file is not None:
-            self._file.close()
-            self._file = None
+            f, self._file = self._file, None
+            f.__exit__(exc_type, exc, tb)  # closes; a close error never masks the error already raised
 
 
 # ------------------------------------------------------------------------------------------ validation
