@@ -43,6 +43,11 @@ _FAULTS: dict[int, tuple[str, str]] = {
                    "restore that directory (or give another output path)"),
 }
 STORAGE_ERRNOS: frozenset[int] = frozenset(_FAULTS)
+# every write primitive of this module (the write-site scan of the tests counts their calls)
+PRIMITIVES: frozenset[str] = frozenset({
+    "make_dir", "atomic_write", "atomic_write_text", "atomic_write_bytes", "save_figure", "atomic_save_dir",
+    "remove_tree", "remove_file", "copy_file", "copy_tree", "truncate_file", "append_text", "AppendFile",
+    "storage_errors"})
 
 
 def is_storage_fault(exc: BaseException) -> bool:

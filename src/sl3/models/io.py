@@ -112,8 +112,8 @@ SaveableT = TypeVar("SaveableT", bound="Saveable")
 
 def weights_bytes(model: nn.Module) -> bytes:
     """The bytes safetensors' `save_model` writes (shared tensors stored once, named in the metadata), made
-    in memory so that sl3.io writes them: safetensors' own file writer reports a full disk as a
-    SafetensorError without the errno, or not at all (writing to /dev/full "succeeds")."""
+    in memory so that sl3.io writes them: safetensors' own file writer reports a full disk as its own
+    SafetensorError (a Rust io error in the text), not as an OSError with the errno and the path."""
     state = model.state_dict()
     metadata: dict[str, str] = {}
     for kept, removed in _remove_duplicate_names(state).items():
