@@ -74,10 +74,11 @@ def main() -> None:
 
     rng = random.Random(args.seed)
     sig = signal.SIGKILL if args.signal == "KILL" else signal.SIGTERM
-    identical = 0
+    identical = redraws = 0
     print(f"{'trial':>5} {'kill at':>8} {'rc':>5} {'last phase done':<18} {'resumes':>7} identical")
-    for i in range(1, args.trials + 1):
-        run = work / f"trial{i:02d}"
+    i = 0
+    while i < args.trials:
+        run = work / f"trial{i + 1:02d}"
         proc = subprocess.Popen(train + ["--out", str(run)], env=env, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.PIPE, text=True)
         # wait for the run directory, so that every kill hits a training rather than Python's start-up
@@ -87,8 +88,12 @@ def main() -> None:
         at = rng.uniform(0.0, duration * 0.9)
         while time.time() - start < at and proc.poll() is None:
             time.sleep(0.02)
-        if proc.poll() is None:
-            proc.send_signal(sig)
+        if proc.poll() is not None:  # finished before the kill: not a trial; draw again
+            shutil.rmtree(run)
+            redraws += 1
+            continue
+        i += 1
+        proc.send_signal(sig)
         err = proc.communicate()[1]
         rc, phase = proc.returncode, last_phase(run)
         resumes = 0
@@ -100,7 +105,8 @@ def main() -> None:
         identical += same
         note = "" if rc == 0 else f"  resume failed: {err.strip().splitlines()[-1] if err.strip() else rc}"
         print(f"{i:>5} {at:>7.1f}s {proc.returncode:>5} {phase:<18} {resumes:>7} {'yes' if same else 'NO'}{note}")
-    print(f"{identical} of {args.trials} identical to the uninterrupted run (SIG{args.signal})")
+    print(f"{identical} of {args.trials} identical to the uninterrupted run (SIG{args.signal}; "
+          f"{redraws} draws fell after the run's end and were drawn again)")
     sys.exit(0 if identical == args.trials else 1)
 
 
