@@ -55,8 +55,6 @@ ALLOWED = {
     ("segmentation/io.py", "_open", "open"): "mode chosen by the caller: 'w' only under atomic_write",
     # the cleanup of a failed fetch: ignore_errors, it never raises, and the original error is reported
     ("alfred/fetch.py", "fetch", "rmtree"): "best-effort cleanup (ignore_errors=True)",
-    # not ours to edit (the run lock / signal work owns run.py): the CLI's safety net maps its storage faults
-    ("train/run.py", "train", "mkdir"): "the run directory; sl3.cli.main maps a storage OSError to the one line",
 }
 
 

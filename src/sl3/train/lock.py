@@ -30,7 +30,7 @@ from typing import Any
 from filelock import FileLock, Timeout
 
 from sl3.errors import UsageError
-from sl3.io import atomic_write_text
+from sl3.io import atomic_write_text, make_dir
 
 log = logging.getLogger(__name__)
 
@@ -106,7 +106,7 @@ def writer_lock(run_dir: Path, enabled: bool = True) -> Iterator[None]:
         yield
         return
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    make_dir(run_dir)
     lock = FileLock(str(run_dir / LOCK_NAME), timeout=0)
     try:
         lock.acquire()

@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 from sl3.errors import UsageError
+from sl3.io import make_dir
 from sl3.interface import Domain
 from sl3.interface.registry import make as make_domain
 from sl3.policies import Policy, policy_class
@@ -97,7 +98,7 @@ def _train(cfg: TrainConfig, run_dir: Path, domain: Domain | None, resume: bool,
     if resume:  # a run from before the domain's observation changed cannot continue on the new one
         check_observation_widths(run_dir, domain.observation_spec)
     if world.is_main:
-        run_dir.mkdir(parents=True, exist_ok=True)
+        make_dir(run_dir)
         cfg.save(cpath)
     barrier(world)
     state = RunState.load(run_dir)
