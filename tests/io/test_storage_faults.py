@@ -53,6 +53,9 @@ ALLOWED = {
     ("train/rundir.py", "save", "torch.save"): "EpochCheckpoints.save: torch.save to io.BytesIO",
     # the opener of reading and writing; it writes only from write_segmentations' writer under atomic_write
     ("segmentation/io.py", "_open", "open"): "mode chosen by the caller: 'w' only under atomic_write",
+    # the writer record's removal as the run lock is released: best effort (a record left behind names a process
+    # that is gone, which readers check), so a storage fault there must not turn a finished training into an error
+    ("train/lock.py", "writer_lock", "unlink"): "best-effort removal of RUN/.writer.json in a finally block",
     # the cleanup of a failed fetch: ignore_errors, it never raises, and the original error is reported
     ("alfred/fetch.py", "fetch", "rmtree"): "best-effort cleanup (ignore_errors=True)",
 }

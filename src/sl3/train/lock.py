@@ -29,8 +29,8 @@ from typing import Any
 
 from filelock import FileLock, Timeout
 
-from sl3.errors import StorageError, UsageError
-from sl3.io import atomic_write_text, make_dir, remove_file
+from sl3.errors import UsageError
+from sl3.io import atomic_write_text, make_dir
 
 log = logging.getLogger(__name__)
 
@@ -124,7 +124,7 @@ def writer_lock(run_dir: Path, enabled: bool = True) -> Iterator[None]:
         yield
     finally:
         try:  # the record goes first, while the lock still keeps any other writer out
-            with suppress(StorageError):  # a record left behind names a process that is gone: harmless
-                remove_file(run_dir / WRITER_NAME)
+            with suppress(OSError):  # a record left behind names a process that is gone: harmless
+                (run_dir / WRITER_NAME).unlink(missing_ok=True)
         finally:
             lock.release()
