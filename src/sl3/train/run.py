@@ -61,9 +61,13 @@ def train(cfg: TrainConfig, run_dir: Path, domain: Domain | None = None, resume:
     if resume and not (run_dir / "config.json").exists():  # checked before the lock would create run_dir
         raise UsageError(f"--resume {run_dir}: no config.json there (not a run directory)")
     # rank 0 holds the lock for its whole job: the other ranks write only what rank 0's barriers let them
-    with writer_lock(run_dir, enabled=world.is_main), \
-            stop_on_signals(f"resume with `sl3 train --resume {run_dir}`"):
-        return _train(cfg, run_dir, domain, resume, stop_after, obs_cache, world)
+    threads = torch.get_num_threads()
+    try:
+        with writer_lock(run_dir, enabled=world.is_main), \
+                stop_on_signals(f"resume with `sl3 train --resume {run_dir}`"):
+            return _train(cfg, run_dir, domain, resume, stop_after, obs_cache, world)
+    finally:  # a training in a longer process (tests, notebooks) leaves the thread count as it found it
+        torch.set_num_threads(threads)
 
 
 class StoppableMetrics(MetricsLog):
