@@ -41,7 +41,7 @@ from typing import Any
 from sl3.alfred.official import convert
 from sl3.alfred.official_constants import write_constants_json
 from sl3.errors import DataError, UsageError
-from sl3.io import atomic_write_text, copy_file, copy_tree, make_dir, remove_file, remove_tree, storage_errors
+from sl3.io import atomic_write_text, copy_file, copy_tree, make_dir, remove_file, remove_tree, sha256_file, storage_errors
 from sl3.logs import progress
 
 log = logging.getLogger(__name__)
@@ -105,14 +105,6 @@ class FetchReport:
     layouts: int = 0
     layouts_digest: str = ""
     archives: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def lines_digest(lines: Sequence[str]) -> str:

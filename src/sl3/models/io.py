@@ -12,7 +12,6 @@ Directories saved before the digests existed load without that check.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 from typing import Any, TypeVar
@@ -23,7 +22,7 @@ from safetensors.torch import save as safetensors_bytes
 from torch import nn
 
 from sl3.errors import DataError, UsageError
-from sl3.io import atomic_write_bytes, atomic_write_text, make_dir, read_json
+from sl3.io import atomic_write_bytes, atomic_write_text, make_dir, read_json, sha256_file
 from sl3.models.config import config_from_dict, config_to_dict
 from sl3.models.tokenizer import load_tokenizer
 
@@ -31,14 +30,6 @@ CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 FORMAT = 1
 FIX = "retrain the run or restore the model directory from a copy"
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def read_model_meta(directory: str | Path) -> dict[str, Any]:
@@ -69,7 +60,7 @@ def _saved_files(directory: Path) -> list[Path]:
 
 
 def file_digests(directory: Path) -> dict[str, str]:
-    return {str(p.relative_to(directory)): file_sha256(p) for p in _saved_files(directory)}
+    return {str(p.relative_to(directory)): sha256_file(p) for p in _saved_files(directory)}
 
 
 def check_files(directory: str | Path, meta: dict[str, Any]) -> None:
@@ -86,7 +77,7 @@ def check_files(directory: str | Path, meta: dict[str, Any]) -> None:
         f = d / name
         if not f.is_file():
             raise DataError(f"{f}: missing from the saved model; {FIX}")
-        if file_sha256(f) != want:
+        if sha256_file(f) != want:
             what = "weights" if name == WEIGHTS_FILE else "file"
             raise DataError(f"{f}: the {what} differ from those saved (truncated, damaged or replaced: the "
                             f"SHA-256 does not match {CONFIG_FILE}); {FIX}")
