@@ -86,6 +86,9 @@ class OptimConfig:
     batch_size: int = 32
     whole_demo_batch_size: int | None = None  # flat baselines; None: max(4, batch_size // the policy's divisor)
     max_epochs: int = 8  # pi_E's epochs in every update phase
+    # pi_E's epochs in the update phases after the first, where its fit starts from the previous iteration's
+    # model (None: max_epochs); measured in docs/experiments/2026-12-21-quick-preset-speed.md
+    refit_epochs: int | None = None
     patience: int = 2  # early stopping on the dev split's loss
     q_epochs: int = 8
     q_init_epochs: int = 20  # q's initialisation on the annotated demos (cheap, and every label depends on it)
@@ -314,6 +317,7 @@ RULES: tuple[Rule, ...] = (
     Rule("optim.batch_size", "int", 1),
     Rule("optim.whole_demo_batch_size", "int", 1, optional=True),
     Rule("optim.max_epochs", "int", 1),
+    Rule("optim.refit_epochs", "int", 1, optional=True),
     Rule("optim.patience", "int", 1),
     Rule("optim.q_epochs", "int", 1),
     Rule("optim.q_init_epochs", "int", 1),
@@ -558,10 +562,11 @@ def with_defaults(flags: Sequence[str], groups: Sequence[Sequence[str]]) -> list
 
 
 def epochs_overrides(epochs: int | None) -> dict[str, Any]:
-    """`--epochs N`: the max epochs of every model in every update phase (pi_E, q, pi_C)."""
+    """`--epochs N`: the max epochs of every model in every update phase (pi_E, its refits, q, pi_C)."""
     if epochs is None:
         return {}
-    return {"optim.max_epochs": epochs, "optim.q_epochs": epochs, "optim.controller_epochs": epochs}
+    return {"optim.max_epochs": epochs, "optim.refit_epochs": epochs, "optim.q_epochs": epochs,
+            "optim.controller_epochs": epochs}
 
 
 def _plain(arg: str) -> bool:
