@@ -28,7 +28,7 @@ install-test: $(VENV)/.installed-test
 # fetch ALFRED only where sl3 finds no data directory (`sl3 data where` exits 1)
 reproduce: install
 	$(BIN)/sl3 data where > /dev/null || $(BIN)/sl3 data fetch
-	HF_HUB_OFFLINE=1 $(BIN)/sl3 reproduce --preset quick --out runs/reproduce-quick
+	HF_HUB_OFFLINE=1 $(BIN)/sl3 reproduce --preset quick --jobs 2 --out runs/reproduce-quick
 
 test: install-test
 	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest

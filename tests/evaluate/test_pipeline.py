@@ -14,9 +14,11 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory: pytest.TempPathFactory, data_dir: Path) -> Path:
+    """The report's runs trained and evaluated two at a time, in worker processes (`make reproduce`'s --jobs 2);
+    `test_reproduce_resumes_finished_runs` runs it again one at a time."""
     out = tmp_path_factory.mktemp("repro")
     assert main(["reproduce", "--preset", "micro", "--out", str(out), "--limit", "3", "--epochs", "1",
-                 "--data", str(data_dir)]) == 0
+                 "--data", str(data_dir), "--jobs", "2"]) == 0
     return out
 
 
@@ -61,10 +63,17 @@ def test_plan_and_ood(reproduced: Path, capsys: pytest.CaptureFixture[str]) -> N
 
 
 def test_reproduce_resumes_finished_runs(reproduced: Path, data_dir: Path) -> None:
-    before = (reproduced / "runs" / "sl3-10" / "state.json").read_text()
+    runs = ["sl3-10", "seq2seq", "seq2seq2seq"]
+    before = {k: (reproduced / "runs" / k / "state.json").read_text() for k in runs}
+    evals = {k: (reproduced / "eval" / f"{k}.json").read_text() for k in runs}
+    report = (reproduced / "report.md").read_text()
     assert main(["reproduce", "--preset", "micro", "--out", str(reproduced), "--limit", "3", "--epochs", "1",
                  "--data", str(data_dir)]) == 0
-    assert (reproduced / "runs" / "sl3-10" / "state.json").read_text() == before
+    # one job at a time finds every run and evaluation the parallel jobs left: nothing trained or evaluated again
+    assert {k: (reproduced / "runs" / k / "state.json").read_text() for k in runs} == before
+    assert {k: (reproduced / "eval" / f"{k}.json").read_text() for k in runs} == evals
+    strip = lambda text: [ln for ln in text.splitlines() if not ln.startswith("Wall time")]  # noqa: E731
+    assert strip((reproduced / "report.md").read_text()) == strip(report)
 
 
 def test_curves_of_a_run(reproduced: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

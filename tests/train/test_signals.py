@@ -188,7 +188,7 @@ def test_a_stop_is_passed_on_to_the_running_jobs_and_comes_back_whole(tmp_path: 
     import pickle
     from concurrent.futures import ProcessPoolExecutor
 
-    from sl3.evaluate.experiments import stop_workers
+    from sl3.evaluate.jobs import stop_workers
 
     back = pickle.loads(pickle.dumps(Stopped("stopped by SIGTERM; m", signal.SIGTERM)))
     assert (str(back), back.signum) == ("stopped by SIGTERM; m", signal.SIGTERM)

@@ -79,8 +79,8 @@ def register(sub: Any) -> None:
     rp.add_argument("--fractions", type=_fractions, default=None, metavar="F,F,...",
                     help="annotated fractions of the supervision curve (default 0.01,0.02,0.05,0.1,0.2,0.5,1)")
     rp.add_argument("--jobs", type=positive_int, default=1,
-                    help="with --experiments: runs trained at once, each in its own process with cores/N torch "
-                         "threads (default 1)")
+                    help="runs trained and evaluated at once, each in its own process with cores/N torch threads "
+                         "(default 1; `make reproduce` uses 2)")
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=_reproduce, accepts_config_flags=True)
 
@@ -192,8 +192,6 @@ def _reproduce(args: argparse.Namespace) -> int:
     from sl3.errors import Stopped
     from sl3.train.stop import stop_on_signals
 
-    if args.jobs > 1 and not args.experiments:
-        raise UsageError("--jobs runs the --experiments in parallel; the report's variants train one at a time")
     domain = args.domain or "alfred"
     if domain == "alfred":
         if args.level is not None or args.demos is not None:
@@ -238,7 +236,7 @@ def _reproduce_in(args: argparse.Namespace, out: Path) -> int:
             f"{c['claim']}: {'held' if c['held'] else 'not held'}" for c in r["claims"]))
         return 0
     res = reproduce(args.preset, out, data=args.data, split=args.split or "valid_seen", limit=args.limit,
-                    seeds=args.seeds, extra=extra)
+                    seeds=args.seeds, extra=extra, jobs=args.jobs)
     emit(res, args.json, lambda r: f"report: {r['report']}")
     return 0
 
@@ -254,7 +252,8 @@ def _domain_out(args: argparse.Namespace) -> tuple[Path, str]:
     if args.level is None:
         raise UsageError("--domain babyai needs --level LEVEL (e.g. GoToLocal, GoToSeq, SynthSeq, BossLevel)")
     for flag, given in (("--split", args.split is not None), ("--experiments", args.experiments),
-                        ("--fractions", args.fractions is not None), ("--seeds", args.seeds != 1)):
+                        ("--fractions", args.fractions is not None), ("--seeds", args.seeds != 1),
+                        ("--jobs", args.jobs != 1)):
         if given:
             raise UsageError(f"{flag} is ALFRED's reproduce; with --domain babyai the report has one seed of "
                              "(SL)^3, seq2seq and seq2seq2seq, evaluated on fresh episodes (--limit)")

@@ -10,20 +10,14 @@ The metric is Table 3's: offline subtask accuracy, Avg over the subtask types (t
 
 from __future__ import annotations
 
-import contextlib
 import json
-import logging
-import multiprocessing
-import os
-import signal
 import statistics
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from sl3.errors import Stopped
 from sl3.evaluate import paper
+from sl3.evaluate.jobs import prepare_seed_caches, run_jobs
 from sl3.evaluate.tables import avg_rate, md_table
 from sl3.io import atomic_write_text, make_dir
 
@@ -114,49 +108,6 @@ def run_one(preset: str, e: Experiment, seed: int, out: Path, data: str | None, 
     return e.name, seed, offline_avg(res)
 
 
-def _run_in_worker(threads: int, *args: Any) -> tuple[str, int, float | None]:
-    """`run_one` in a spawned worker process: its own thread budget and a log prefix naming its run."""
-    import torch
-
-    from sl3.logs import setup_logging
-
-    from sl3.train.stop import stop_on_signals
-
-    torch.set_num_threads(threads)
-    setup_logging()
-    key = run_key(args[1], args[2])
-    for h in logging.getLogger("sl3").handlers:
-        h.setFormatter(logging.Formatter(f"[{key}] %(message)s"))
-    with stop_on_signals(f"{key} resumes when the command runs again"):  # its evaluation stops cleanly too
-        return run_one(*args)
-
-
-def stop_workers(pool: ProcessPoolExecutor) -> None:
-    """SIGTERM to the pool's running workers, which stop at their next safe point (`sl3.train.stop`).
-
-    A terminal's Ctrl-C reaches the whole process group, a `kill` of this process reaches only it: without
-    this, a stopped `reproduce` would wait for every running job to train to its end. concurrent.futures has
-    no public way to signal its workers, hence its `_processes`."""
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        if proc.is_alive() and proc.pid is not None:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(proc.pid, signal.SIGTERM)
-
-
-def prepare_seed_caches(preset: str, out: Path, data: str | None, seeds: int) -> None:
-    """Build every seed's train observations before parallel jobs start, so no two jobs replay the same ones."""
-    from sl3.evaluate.report import seed_obs_cache
-    from sl3.train.config import preset_config
-    from sl3.train.run import run_domain
-    from sl3.train.setup import subset_demos
-
-    for seed in range(seeds):
-        cfg = preset_config(preset, {"data.dir": data, "seed": seed})
-        domain = run_domain(cfg)
-        domain.observations(subset_demos(domain.demonstrations("train"), cfg.data.max_demos, seed),
-                            seed_obs_cache(out, seed))
-
-
 def run_experiments(preset: str, out: Path, data: str | None, split: str, limit: int | None, seeds: int,
                     extra: dict[str, Any] | None = None, fractions: Sequence[float] = FRACTIONS,
                     jobs: int = 1) -> dict[str, Any]:
@@ -164,9 +115,7 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
     curve after every finished run (so a long run stopped halfway leaves the seeds it has); the summary.
 
     Runs go seed by seed (every experiment of seed 0 first), so the table is whole for the first seeds early.
-    With jobs > 1 each job is a spawned process with cores // jobs torch threads (the quick models are
-    small, so one process a core is expected to keep the cores busier than two threads in one; not yet
-    measured against one job).
+    With jobs > 1 each job is a spawned process with cores // jobs torch threads (`sl3.evaluate.jobs`).
     """
     from sl3.train.config import preset_config
 
@@ -186,23 +135,10 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
         atomic_write_text(out / "experiments.json", json.dumps(summary, indent=1))
         write_experiments_report(out, summary)
 
-    if jobs == 1:
-        for e, seed in todo:
-            record(*run_one(preset, e, seed, out, data, split, limit, extra))
-        return summary
-    prepare_seed_caches(preset, out, data, seeds)
-    threads = max(1, (os.cpu_count() or 1) // jobs)
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(_run_in_worker, threads, preset, e, seed, out, data, split, limit, extra)
-                   for e, seed in todo]
-        try:
-            for f in as_completed(futures):
-                record(*f.result())
-        except BaseException as exc:
-            if isinstance(exc, (Stopped, KeyboardInterrupt)):
-                stop_workers(pool)
-            pool.shutdown(wait=True, cancel_futures=True)  # the running jobs checkpoint; the rest never start
-            raise
+    if jobs > 1:
+        prepare_seed_caches(preset, out, data, seeds)
+    run_jobs(jobs, run_one, [(run_key(e, seed), (preset, e, seed, out, data, split, limit, extra)) for e, seed in todo],
+             lambda r: record(*r))
     return summary
 
 

@@ -159,33 +159,49 @@ def segmentation_curve(run_dir: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def train_and_evaluate(preset: str, v: Variant, seed: int, out: Path, data: str | None, split: str,
+                       limit: int | None, extra: dict[str, Any] | None, sections: tuple[str, ...]
+                       ) -> tuple[str, int, Path, dict[str, Any]]:
+    """Train (or reuse, or resume) one (variant, seed) and evaluate it: (variant name, seed, run dir, result)."""
+    run_dir = train_variant(preset, v, out, data, seed, extra)
+    return v.name, seed, run_dir, evaluate_variant(run_dir, out, seeded_key(v.key, seed), split, data, limit,
+                                                   sections)
+
+
 def reproduce(preset: str, out: Path, data: str | None = None, split: str = "valid_seen", limit: int | None = None,
-              seeds: int = 1, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+              seeds: int = 1, extra: dict[str, Any] | None = None, jobs: int = 1) -> dict[str, Any]:
     """Train every variant of the preset (resuming unfinished runs), evaluate each on `split`, write the
-    report. `extra`: config overrides applied to every run (e.g. fewer epochs)."""
+    report. `extra`: config overrides applied to every run (e.g. fewer epochs). `jobs`: runs trained and
+    evaluated at once, each in its own process (`sl3.evaluate.jobs`); the longest, (SL)^3's, starts first."""
+    from sl3.evaluate.jobs import prepare_seed_caches, run_jobs
+
     t0 = time.time()
     out = make_dir(out)
     if limit is None:
         limit = default_limit(preset)
+    variants = variants_for(preset)
+    tasks = [(seeded_key(v.key, seed), (preset, v, seed, out, data, split, limit, extra, SECTIONS))
+             for v in variants for seed in range(seeds)]
+    sup = [] if preset in ("quick", "micro") else [Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"data.fraction": f})
+                                                   for f in SUPERVISION_FRACTIONS]
+    tasks += [(v.key, (preset, v, 0, out, data, split, limit, extra, ("offline",))) for v in sup]
+    done: dict[tuple[str, int], tuple[Path, dict[str, Any]]] = {}
+    if jobs > 1:
+        prepare_seed_caches(preset, out, data, seeds)
+    run_jobs(jobs, train_and_evaluate, tasks, lambda r: done.__setitem__((r[0], r[1]), (r[2], r[3])))
     results: dict[str, list[dict[str, Any]]] = {}
     curves: dict[str, list[dict[str, Any]]] = {}
     run_dirs: dict[str, Path] = {}
-    for v in variants_for(preset):
+    for v in variants:  # the report's order, whatever order the jobs finished in
         for seed in range(seeds):
-            run_dir = train_variant(preset, v, out, data, seed, extra)
+            run_dir, res = done[(v.name, seed)]
             run_dirs.setdefault(v.name, run_dir)
-            key = seeded_key(v.key, seed)
-            results.setdefault(v.name, []).append(evaluate_variant(run_dir, out, key, split, data, limit, SECTIONS))
+            results.setdefault(v.name, []).append(res)
             if policy_class(v.overrides.get("algorithm.policy", "sl3")).segments:
                 curves.setdefault(v.name, segmentation_curve(run_dir))
-    supervision: dict[float, dict[str, Any]] = {}
-    if preset not in ("quick", "micro"):
-        for f in SUPERVISION_FRACTIONS:
-            v = Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"data.fraction": f})
-            run_dir = train_variant(preset, v, out, data, 0, extra)
-            supervision[f] = evaluate_variant(run_dir, out, v.key, split, data, limit, ("offline",))["offline"]
+    supervision = {float(v.overrides["data.fraction"]): done[(v.name, 0)][1]["offline"] for v in sup}
     wall = time.time() - t0
-    report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds, data)
+    report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds, data, jobs)
     return {"report": str(report), "wall_s": round(wall, 1), "variants": list(results)}
 
 
@@ -203,9 +219,11 @@ def _mean_rate(rs: list[dict[str, Any] | None]) -> dict[str, Any] | None:
     return out
 
 
-def _timing_lines(results: dict[str, list[dict[str, Any]]], run_dirs: dict[str, Path], wall: float) -> list[str]:
+def _timing_lines(results: dict[str, list[dict[str, Any]]], run_dirs: dict[str, Path], wall: float,
+                  jobs: int = 1) -> list[str]:
     """Where the time went: each run's training wall time (its metrics' end event) and evaluation time,
-    and this invocation's wall time, which is shorter when finished runs or evaluations were reused."""
+    and this invocation's wall time, which is shorter when finished runs or evaluations were reused or `jobs`
+    runs went at once."""
     rows, train_total, eval_total = [], 0.0, 0.0
     for name, run_dir in run_dirs.items():
         end = [r for r in read_metrics(run_dir) if r.get("phase") == "end" and "wall_s" in r]
@@ -215,13 +233,13 @@ def _timing_lines(results: dict[str, list[dict[str, Any]]], run_dirs: dict[str, 
         eval_total += t_eval
         rows.append([name, "–" if t_train is None else f"{t_train / 60:.1f}", f"{t_eval / 60:.1f}"])
     return [f"Wall time on this machine: training {train_total / 60:.1f} min and evaluation {eval_total / 60:.1f} min "
-            f"in all; this invocation took {wall / 60:.1f} min (less when finished runs or evaluations were "
-            f"reused).", "", md_table(["model", "training (min)", "evaluation (min)"], rows), ""]
+            f"in all; this invocation took {wall / 60:.1f} min with {jobs} run{'s' if jobs > 1 else ''} at a time "
+            f"(less when finished runs or evaluations were reused).", "", md_table(["model", "training (min)", "evaluation (min)"], rows), ""]
 
 
 def write_report(out: Path, preset: str, split: str, results: dict[str, list[dict[str, Any]]],
                  curves: dict[str, list[dict[str, Any]]], supervision: dict[float, dict[str, Any]],
-                 run_dirs: dict[str, Path], wall: float, seeds: int, data: str | None = None) -> Path:
+                 run_dirs: dict[str, Path], wall: float, seeds: int, data: str | None = None, jobs: int = 1) -> Path:
     from sl3.evaluate import plots
 
     first = {k: v[0] for k, v in results.items()}
@@ -232,7 +250,7 @@ def write_report(out: Path, preset: str, split: str, results: dict[str, list[dic
         f"Evaluation split: **{split}** ({any_res['trajectories']} trajectories, one annotation each). "
         f"Training: ALFRED train (dev floor plans held out for early stopping). valid_unseen is never used."
         f"{seeds_note}", "",
-        *_timing_lines(results, run_dirs, wall),
+        *_timing_lines(results, run_dirs, wall, jobs),
         "The paper's figures are on real ALFRED with ResNet image observations in AI2-THOR; ours come from sl3's "
         "symbolic simulator rebuilt from the same floor plans and task instances. They are references, not "
         "like-for-like comparisons.", "",

@@ -1,0 +1,85 @@
+"""Runs trained and evaluated side by side: `sl3 reproduce --jobs N` and `--experiments --jobs N`.
+
+Each job is one spawned worker process with cores // N torch threads and a log prefix naming its run. The
+quick models are small: one process a core keeps two cores busier than two threads in one process (measured
+for `make reproduce` in docs/experiments/2026-12-21-quick-preset-speed.md). A stop (Ctrl-C, SIGTERM) reaches
+every running worker, which checkpoints at its next safe point (`sl3.train.stop`); the jobs not started never
+start, and the same command resumes them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+from sl3.errors import Stopped
+
+
+def run_jobs(jobs: int, fn: Callable[..., Any], tasks: Sequence[tuple[str, tuple[Any, ...]]],
+             on_result: Callable[[Any], None]) -> None:
+    """``fn(*args)`` for each (log key, args) of `tasks`, `jobs` at a time in spawned workers (in order, in this
+    process, when jobs is 1); `on_result` gets each result as it comes (in the tasks' order when jobs is 1,
+    else as they finish). `fn` must be a module-level function (a spawned worker imports it by name)."""
+    if jobs == 1:
+        for _, args in tasks:
+            on_result(fn(*args))
+        return
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_in_worker, threads, key, fn, *args) for key, args in tasks]
+        try:
+            for f in as_completed(futures):
+                on_result(f.result())
+        except BaseException as exc:
+            if isinstance(exc, (Stopped, KeyboardInterrupt)):
+                stop_workers(pool)
+            pool.shutdown(wait=True, cancel_futures=True)  # the running jobs checkpoint; the rest never start
+            raise
+
+
+def _in_worker(threads: int, key: str, fn: Callable[..., Any], *args: Any) -> Any:
+    """`fn(*args)` in a spawned worker: its own thread budget, log lines prefixed by its run's key, and a stop
+    that checkpoints (its evaluation stops cleanly too)."""
+    import torch
+
+    from sl3.logs import setup_logging
+    from sl3.train.stop import stop_on_signals
+
+    torch.set_num_threads(threads)
+    setup_logging()
+    for h in logging.getLogger("sl3").handlers:
+        h.setFormatter(logging.Formatter(f"[{key}] %(message)s"))
+    with stop_on_signals(f"{key} resumes when the command runs again"):
+        return fn(*args)
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGTERM to the pool's running workers, which stop at their next safe point (`sl3.train.stop`).
+
+    A terminal's Ctrl-C reaches the whole process group, a `kill` of this process reaches only it: without
+    this, a stopped `reproduce` would wait for every running job to train to its end. concurrent.futures has
+    no public way to signal its workers, hence its `_processes`."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        if proc.is_alive() and proc.pid is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(proc.pid, signal.SIGTERM)
+
+
+def prepare_seed_caches(preset: str, out: Any, data: str | None, seeds: int) -> None:
+    """Build every seed's train observations before parallel jobs start, so no two jobs replay the same ones."""
+    from sl3.evaluate.report import seed_obs_cache
+    from sl3.train.config import preset_config
+    from sl3.train.run import run_domain
+    from sl3.train.setup import subset_demos
+
+    for seed in range(seeds):
+        cfg = preset_config(preset, {"data.dir": data, "seed": seed})
+        domain = run_domain(cfg)
+        domain.observations(subset_demos(domain.demonstrations("train"), cfg.data.max_demos, seed),
+                            seed_obs_cache(out, seed))
