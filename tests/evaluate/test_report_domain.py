@@ -93,7 +93,8 @@ def test_report_holds_each_runs_figures_and_pictures(reproduced: tuple[Path, Pat
     assert not re.search(r"\bnan\b|None", report)
 
 
-def test_reproduce_again_trains_and_evaluates_nothing(reproduced: tuple[Path, Path], caplog: pytest.LogCaptureFixture) -> None:
+def test_reproduce_again_trains_and_evaluates_nothing(reproduced: tuple[Path, Path], caplog: pytest.LogCaptureFixture,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
     out, cache = reproduced
 
     def snapshot() -> dict[str, float]:
@@ -106,6 +107,14 @@ def test_reproduce_again_trains_and_evaluates_nothing(reproduced: tuple[Path, Pa
     assert sum("finished run found" in r.getMessage() for r in caplog.records) == 3
     # another number of demonstrations in the same OUT: refused, naming the run, nothing touched
     assert main(["reproduce", *[x if x != "40" else "50" for x in FLAGS], "--out", str(out), "--data", str(cache)]) == 2
+    assert snapshot() == before
+    # a user's own --section.field=value is a setting of the run too; the threads it ran on are not
+    capsys.readouterr()
+    assert main(["reproduce", *FLAGS, "--model.dropout=0.2", "--out", str(out), "--data", str(cache)]) == 2
+    assert "--model.dropout=0.1, not 0.2" in capsys.readouterr().err
+    assert snapshot() == before
+    assert main(["reproduce", *[x if x != "--num_threads=1" else "--num_threads=2" for x in FLAGS], "--out", str(out),
+                 "--data", str(cache)]) == 0
     assert snapshot() == before
 
 

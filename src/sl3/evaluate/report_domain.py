@@ -43,9 +43,9 @@ log = logging.getLogger(__name__)
 VARIANT_KEYS = ("sl3-10", "seq2seq", "seq2seq2seq")
 # fresh episodes each run is evaluated on when --limit is not given (else closed_loop.DEFAULT_EPISODES)
 DEFAULT_EPISODES = {"micro": 20}
-# the config fields a run of OUT must share with this invocation's to be reused
-SAME_RUN_FIELDS = (("data", "domain"), ("data", "level"), ("data", "demos"), ("data", "demo_seed"),
-                   ("data", "fraction"), ("algorithm", "policy"), ("seed", None))
+# the config fields a run of OUT may differ in from this invocation's and still be reused: how it ran, not what
+# it learnt (every other field, a user's --section.field=value included, must be the same)
+HOW_IT_RAN = frozenset({"num_threads", "device", "data.dir"})
 # LISA (Garg et al., NeurIPS 2022), BabyAI success rates (%) as its paper publishes them: a reference, trained on
 # other demonstrations (the BabyAI ICLR19 bot's) with its own observation
 LISA_PUBLISHED = {"GoToSeq": 77.2, "SynthSeq": 61.2, "BossLevel": 69.8}
@@ -82,23 +82,35 @@ def variant_config(preset: str, v: Variant, domain: dict[str, Any], data: str | 
     return preset_config(preset, over, extra_args=with_defaults(["--data.max_demos=null", *flags], defaults))
 
 
-def _field(cfg: TrainConfig, section: str, name: str | None) -> Any:
-    return getattr(cfg, section) if name is None else getattr(getattr(cfg, section), name)
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def config_difference(saved: TrainConfig, cfg: TrainConfig) -> tuple[str, Any, Any] | None:
+    """The first field (as its --section.field flag) in which `saved` and `cfg` differ, with both values,
+    outside HOW_IT_RAN; None when they train the same run."""
+    a, b = _flat(saved.to_json()), _flat(cfg.to_json())
+    for key in sorted(a.keys() | b.keys()):
+        if key not in HOW_IT_RAN and a.get(key) != b.get(key):
+            return key, a.get(key), b.get(key)
+    return None
 
 
 def train_run(cfg: TrainConfig, run_dir: Path, name: str) -> Path:
     """Train the run in `run_dir` (resume an unfinished one; keep a finished one). A run there of other settings
-    (SAME_RUN_FIELDS) is a UsageError: its figures would be reported as this invocation's."""
+    (any field but HOW_IT_RAN) is a UsageError: its figures would be reported as this invocation's."""
     from sl3.train.run import train
 
     if (run_dir / "config.json").exists():
         saved = TrainConfig.load(run_dir / "config.json")
-        for section, field in SAME_RUN_FIELDS:
-            was, now = _field(saved, section, field), _field(cfg, section, field)
-            if was != now:
-                what = section if field is None else f"{section}.{field}"
-                raise UsageError(f"{run_dir}: a run of {what}={was!r}, not {now!r}: give another --out (or remove "
-                                 f"{run_dir} to train it again)")
+        diff = config_difference(saved, cfg)
+        if diff is not None:
+            what, was, now = diff
+            raise UsageError(f"{run_dir}: a run of --{what}={was!r}, not {now!r}: give another --out (or remove "
+                             f"{run_dir} to train it again)")
         state = RunState.load(run_dir)
         if is_finished(run_dir, saved, state):
             log.info("[reproduce] %s: finished run found in %s", name, run_dir)
