@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sl3.evaluate import paper
-from sl3.evaluate.jobs import prepare_seed_caches, run_jobs
+from sl3.evaluate.jobs import run_jobs
 from sl3.evaluate.tables import avg_rate, md_table
 from sl3.io import atomic_write_text, make_dir
 
@@ -136,6 +136,8 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
         write_experiments_report(out, summary)
 
     if jobs > 1:
+        from sl3.evaluate.report import prepare_seed_caches
+
         prepare_seed_caches(preset, out, data, seeds)
     run_jobs(jobs, run_one, [(run_key(e, seed), (preset, e, seed, out, data, split, limit, extra)) for e, seed in todo],
              lambda r: record(*r))

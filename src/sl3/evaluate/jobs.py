@@ -69,17 +69,3 @@ def stop_workers(pool: ProcessPoolExecutor) -> None:
         if proc.is_alive() and proc.pid is not None:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(proc.pid, signal.SIGTERM)
-
-
-def prepare_seed_caches(preset: str, out: Any, data: str | None, seeds: int) -> None:
-    """Build every seed's train observations before parallel jobs start, so no two jobs replay the same ones."""
-    from sl3.evaluate.report import seed_obs_cache
-    from sl3.train.config import preset_config
-    from sl3.train.run import run_domain
-    from sl3.train.setup import subset_demos
-
-    for seed in range(seeds):
-        cfg = preset_config(preset, {"data.dir": data, "seed": seed})
-        domain = run_domain(cfg)
-        domain.observations(subset_demos(domain.demonstrations("train"), cfg.data.max_demos, seed),
-                            seed_obs_cache(out, seed))

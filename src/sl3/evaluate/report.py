@@ -105,6 +105,19 @@ def seed_obs_cache(out: Path, seed: int) -> Path:
     return Path(out) / ("observations-train.npz" if seed == 0 else f"observations-train-seed{seed}.npz")
 
 
+def prepare_seed_caches(preset: str, out: Path, data: str | None, seeds: int) -> None:
+    """Build every seed's train observations before parallel jobs start, so no two jobs replay the same ones."""
+    from sl3.train.config import preset_config
+    from sl3.train.run import run_domain
+    from sl3.train.setup import subset_demos
+
+    for seed in range(seeds):
+        cfg = preset_config(preset, {"data.dir": data, "seed": seed})
+        domain = run_domain(cfg)
+        domain.observations(subset_demos(domain.demonstrations("train"), cfg.data.max_demos, seed),
+                            seed_obs_cache(out, seed))
+
+
 def train_variant(preset: str, v: Variant, out: Path, data: str | None, seed: int,
                   extra: dict[str, Any] | None = None) -> Path:
     from sl3.train.config import preset_config
@@ -173,7 +186,7 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
     """Train every variant of the preset (resuming unfinished runs), evaluate each on `split`, write the
     report. `extra`: config overrides applied to every run (e.g. fewer epochs). `jobs`: runs trained and
     evaluated at once, each in its own process (`sl3.evaluate.jobs`); the longest, (SL)^3's, starts first."""
-    from sl3.evaluate.jobs import prepare_seed_caches, run_jobs
+    from sl3.evaluate.jobs import run_jobs
 
     t0 = time.time()
     out = make_dir(out)
