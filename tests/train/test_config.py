@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from sl3.errors import UsageError
-from sl3.train.config import (RETIRED, RETIRED_IN, RULES, TrainConfig, check_device, check_fields, parse_config, preset_config,
+from sl3.train.config import (RETIRED, RETIRED_IN, RULES, TrainConfig, check_device, check_fields, epochs_overrides, parse_config, preset_config,
                               with_defaults)
 from sl3.train.setup import subset_demos
 
@@ -21,9 +21,12 @@ def test_presets() -> None:
     assert preset_config("default").data.max_demos is None
     p = preset_config("paper")
     assert p.model.backbone == "minilm" and p.data.max_demos is None
-    # on all of train the boundary model sets the unannotated demos' count; the quick preset keeps the paper's
-    assert (preset_config("default").algorithm.segment_count, p.algorithm.segment_count) == ("model", "model")
-    assert q.algorithm.segment_count == "labels"
+    # the boundary model sets the unannotated demos' count in every preset but micro (the paper's count there)
+    assert {preset_config(n).algorithm.segment_count for n in ("quick", "default", "paper")} == {"model"}
+    assert preset_config("micro").algorithm.segment_count == "labels"
+    # --epochs N sets every model's epochs
+    two = preset_config("quick", epochs_overrides(2)).optim
+    assert (two.max_epochs, two.q_epochs, two.controller_epochs) == (2, 2, 2)
     # the object memory and goal match are on in the quick and default presets, off in the paper's
     d = preset_config("default")
     assert (d.data.object_memory, d.model.goal_match) == (True, True)

@@ -86,9 +86,6 @@ class OptimConfig:
     batch_size: int = 32
     whole_demo_batch_size: int | None = None  # flat baselines; None: max(4, batch_size // the policy's divisor)
     max_epochs: int = 8  # pi_E's epochs in every update phase
-    # pi_E's epochs in the update phases after the first, where its fit starts from the previous iteration's
-    # model (None: max_epochs); measured in docs/experiments/2026-12-21-quick-preset-speed.md
-    refit_epochs: int | None = None
     patience: int = 2  # early stopping on the dev split's loss
     q_epochs: int = 8
     q_init_epochs: int = 20  # q's initialisation on the annotated demos (cheap, and every label depends on it)
@@ -317,7 +314,6 @@ RULES: tuple[Rule, ...] = (
     Rule("optim.batch_size", "int", 1),
     Rule("optim.whole_demo_batch_size", "int", 1, optional=True),
     Rule("optim.max_epochs", "int", 1),
-    Rule("optim.refit_epochs", "int", 1, optional=True),
     Rule("optim.patience", "int", 1),
     Rule("optim.q_epochs", "int", 1),
     Rule("optim.q_init_epochs", "int", 1),
@@ -426,9 +422,11 @@ RETIRED: dict[str, Any] = {
     "model.drop_features": "",
     "algorithm.boundary_observations": False,
     "model.executor_goal": False,
+    "optim.refit_epochs": None,
 }
 # the last commit of a switch retired after RETIRED_AT (docs/experiments/: each one's finding)
-RETIRED_IN: dict[str, str] = {"algorithm.boundary_observations": "eb68cee", "model.executor_goal": "fc0f5f9"}
+RETIRED_IN: dict[str, str] = {"algorithm.boundary_observations": "eb68cee", "model.executor_goal": "fc0f5f9",
+                              "optim.refit_epochs": "2d8b673"}
 # values of kept fields that were retired
 RETIRED_VALUES: dict[str, tuple[Any, ...]] = {"algorithm.hmm": ("kind3",), "algorithm.segment_count": ("model_dp",)}
 
@@ -477,15 +475,18 @@ PRESETS: dict[str, dict[str, Any]] = {
     # valid_seen --limit 60, online GoTo 11.7 -> 14.7% and end to end with the planner 18.0 -> 34.5% (seed 0
     # on all of valid_seen: GoTo 8.9 -> 10.8, with the planner 16.1 -> 30.2), for about 16 min of training on
     # 2 cores instead of 11 (docs/evaluation.md, "What 4,000 demonstrations buy at the quick scale").
+    # The unannotated demos' segment count from the boundary model fit to the ~370 annotated demos' alignments:
+    # against the paper's count, unannotated segmentation 91.7 -> 98.5%, dev online GoTo 21.1 -> 24.1%, end to
+    # end 10.3% either way, and the second DP on 370 demos instead of 3,700 (docs/experiments/
+    # 2026-12-21-quick-preset-speed.md).
     "quick": {"model": {"d_model": 64, "layers": 1, "goal_match": True},
               "optim": {"tiny_lr": 3e-3, "batch_size": 32, "max_epochs": 3, "q_epochs": 1, "controller_epochs": 8},
-              "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False},
+              "algorithm": {"iterations": 2, "final_q_update": False, "dp_dev": False, "segment_count": "model"},
               "data": {"max_demos": 4000, "object_memory": True}},
     # All of train in about 2 h on 2 CPU cores (docs/training.md, "Throughput"): the width and the epochs
     # are what that budget buys; each update phase still stops early on the dev split.
     # On all of train the unannotated demos' number of segments comes from the boundary model fit to the
-    # ~2,000 annotated demos' alignments (docs/training.md, "The latent loop"); the quick preset's ~180
-    # annotated demos have not been measured for it, so it keeps the paper's count. The dev demos are segmented
+    # ~2,000 annotated demos' alignments (docs/training.md, "The latent loop"). The dev demos are segmented
     # as train's are (dp_dev): early stopping must score pi_E on segments like those it trains on, and with the
     # boundary model only the 159 annotated dev demos take a DP.
     # The object memory and goal match are on at this scale: one training with them lifted valid_seen's online
@@ -562,11 +563,10 @@ def with_defaults(flags: Sequence[str], groups: Sequence[Sequence[str]]) -> list
 
 
 def epochs_overrides(epochs: int | None) -> dict[str, Any]:
-    """`--epochs N`: the max epochs of every model in every update phase (pi_E, its refits, q, pi_C)."""
+    """`--epochs N`: the max epochs of every model in every update phase (pi_E, q, pi_C)."""
     if epochs is None:
         return {}
-    return {"optim.max_epochs": epochs, "optim.refit_epochs": epochs, "optim.q_epochs": epochs,
-            "optim.controller_epochs": epochs}
+    return {"optim.max_epochs": epochs, "optim.q_epochs": epochs, "optim.controller_epochs": epochs}
 
 
 def _plain(arg: str) -> bool:
