@@ -20,7 +20,7 @@ naming the field as its `--section.field` flag. The device is checked apart (`re
 trained on a GPU is still read on a machine without one.
 
 Presets (`--preset`, `preset_names()`):
-- `quick`: tiny backbone, a 4,000-demonstration subset of train, 2 iterations (about 16 min on 2 CPU cores);
+- `quick`: tiny backbone, a 4,000-demonstration subset of train, 2 iterations (about 14 min on 2 CPU cores);
 - `default`: tiny backbone (d_model 64, 2 layers), all of train, sized for about 2 h on 2 CPU cores;
 - `paper`: minilm backbone (the stand-in for the paper's T5-small), all of train;
 - `micro`: about 50 demonstrations, for tests and smoke checks.
