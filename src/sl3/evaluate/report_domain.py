@@ -240,8 +240,9 @@ def write_domain_report(out: Path, preset: str, results: dict[str, dict[str, Any
     if rows:
         lines += ["## Segmentation of the unannotated training demonstrations (against the expert's steps)", "",
                   "Accuracy: the share of actions in the segment of the right number (`sl3.segmentation.metrics`); "
-                  "it1.segment is the HMM's (the first iteration's), the last the latent loop's DP under the "
-                  "trained pi_E.", "",
+                  "it1.segment is the HMM's (the first iteration's), the last the latent loop's (the boundary model "
+                  "fit to the annotated demonstrations' DP alignments under the trained pi_E, or the DP itself "
+                  "with the paper's segment count).", "",
                   md_table(["run", "phase", "accuracy", "boundary F1", "segment count error", "demos"], rows), ""]
     rows = []
     for name, res in results.items():
@@ -269,7 +270,7 @@ ONLINE_CAPTION = ("(SL)^3's online success per step type (pi_E on pi_C's step fr
                   "start), whiskers the 95% Wilson intervals, n under each type.")
 CURVES_CAPTION = ("Left: each model's train (dashed) and dev (solid) negative log-likelihood per epoch, the update "
                   "phases laid end to end. Middle: segmentation accuracy of the unannotated train demonstrations "
-                  "after each iteration's segmentation (HMM, then the DP). Right: how often q's labels of those "
+                  "after each iteration's segmentation (the HMM, then the latent loop's). Right: how often q's labels of those "
                   "demonstrations name the same skill, kind, object, or exact text as the held-back description of "
                   "the gold segment they overlap most.")
 SEGMENTS_CAPTION = ("Unannotated training demonstrations after {when}: the top row of each panel is (SL)^3's "
