@@ -119,3 +119,30 @@ def test_table_2a_says_how_the_online_rollouts_ended(tmp_path: Path) -> None:
         report = write_report(tmp_path, "quick", "valid_seen", {"(SL)^3 (10%)": [ev]}, {}, {}, {}, 1.0, 1).read_text()
         block = report.split("## Table 2a")[1].split("\n## ")[0]
         assert note in block and (PLAN_NOTE if until else STEP_NOTE) not in block
+
+
+def test_each_run_of_a_reproduce_reports_its_own_evaluation(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """At the default preset the supervision curve's 10% and 100% runs bear the names of two report variants
+    ("(SL)^3 (10%)", "(SL)^3 (100%)"): each row and each point of the curve must still be its own run's."""
+    from sl3.evaluate import report
+
+    def fake_run(preset, v, seed, out, data, split, limit, extra, sections):  # noqa: ANN001, ANN202
+        key = report.seeded_key(v.key, seed)
+        return key, tmp_path / key, {"run": key, "sections": sections, "offline": {"run": key}}
+
+    seen: dict = {}
+
+    def fake_write(out, preset, split, results, curves, supervision, run_dirs, wall, seeds, data, jobs):  # noqa: ANN001, ANN202
+        seen.update(results=results, supervision=supervision, run_dirs=run_dirs)
+        return out / "report.md"
+
+    monkeypatch.setattr(report, "train_and_evaluate", fake_run)
+    monkeypatch.setattr(report, "write_report", fake_write)
+    monkeypatch.setattr(report, "segmentation_curve", lambda run_dir: [])
+    report.reproduce("default", tmp_path / "out")
+    keys = {v.name: v.key for v in report.variants_for("default")}
+    assert {name: [r["run"] for r in rs] for name, rs in seen["results"].items()} == {n: [k] for n, k in keys.items()}
+    assert all(r[0]["sections"] == report.SECTIONS for r in seen["results"].values())
+    assert {f: s["run"] for f, s in seen["supervision"].items()} == {f: f"sup-{f:g}"
+                                                                      for f in report.SUPERVISION_FRACTIONS}
+    assert seen["run_dirs"]["(SL)^3 (10%)"] == tmp_path / "sl3-10"

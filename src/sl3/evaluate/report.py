@@ -174,11 +174,11 @@ def segmentation_curve(run_dir: Path) -> list[dict[str, Any]]:
 
 def train_and_evaluate(preset: str, v: Variant, seed: int, out: Path, data: str | None, split: str,
                        limit: int | None, extra: dict[str, Any] | None, sections: tuple[str, ...]
-                       ) -> tuple[str, int, Path, dict[str, Any]]:
-    """Train (or reuse, or resume) one (variant, seed) and evaluate it: (variant name, seed, run dir, result)."""
+                       ) -> tuple[str, Path, dict[str, Any]]:
+    """Train (or reuse, or resume) one (variant, seed) and evaluate it: (its run's key, run dir, result)."""
     run_dir = train_variant(preset, v, out, data, seed, extra)
-    return v.name, seed, run_dir, evaluate_variant(run_dir, out, seeded_key(v.key, seed), split, data, limit,
-                                                   sections)
+    key = seeded_key(v.key, seed)
+    return key, run_dir, evaluate_variant(run_dir, out, key, split, data, limit, sections)
 
 
 def reproduce(preset: str, out: Path, data: str | None = None, split: str = "valid_seen", limit: int | None = None,
@@ -198,21 +198,22 @@ def reproduce(preset: str, out: Path, data: str | None = None, split: str = "val
     sup = [] if preset in ("quick", "micro") else [Variant(f"(SL)^3 ({f:.0%})", f"sup-{f:g}", {"data.fraction": f})
                                                    for f in SUPERVISION_FRACTIONS]
     tasks += [(v.key, (preset, v, 0, out, data, split, limit, extra, ("offline",))) for v in sup]
-    done: dict[tuple[str, int], tuple[Path, dict[str, Any]]] = {}
+    # by run key: a supervision run may bear a report variant's name ("(SL)^3 (10%)"), never its key
+    done: dict[str, tuple[Path, dict[str, Any]]] = {}
     if jobs > 1:
         prepare_seed_caches(preset, out, data, seeds)
-    run_jobs(jobs, train_and_evaluate, tasks, lambda r: done.__setitem__((r[0], r[1]), (r[2], r[3])))
+    run_jobs(jobs, train_and_evaluate, tasks, lambda r: done.__setitem__(r[0], (r[1], r[2])))
     results: dict[str, list[dict[str, Any]]] = {}
     curves: dict[str, list[dict[str, Any]]] = {}
     run_dirs: dict[str, Path] = {}
     for v in variants:  # the report's order, whatever order the jobs finished in
         for seed in range(seeds):
-            run_dir, res = done[(v.name, seed)]
+            run_dir, res = done[seeded_key(v.key, seed)]
             run_dirs.setdefault(v.name, run_dir)
             results.setdefault(v.name, []).append(res)
             if policy_class(v.overrides.get("algorithm.policy", "sl3")).segments:
                 curves.setdefault(v.name, segmentation_curve(run_dir))
-    supervision = {float(v.overrides["data.fraction"]): done[(v.name, 0)][1]["offline"] for v in sup}
+    supervision = {float(v.overrides["data.fraction"]): done[v.key][1]["offline"] for v in sup}
     wall = time.time() - t0
     report = write_report(out, preset, split, results, curves, supervision, run_dirs, wall, seeds, data, jobs)
     return {"report": str(report), "wall_s": round(wall, 1), "variants": list(results)}
@@ -247,12 +248,14 @@ def _timing_lines(results: dict[str, list[dict[str, Any]]], run_dirs: dict[str, 
         rows.append([name, "–" if t_train is None else f"{t_train / 60:.1f}", f"{t_eval / 60:.1f}"])
     return [f"Wall time on this machine: training {train_total / 60:.1f} min and evaluation {eval_total / 60:.1f} min "
             f"in all; this invocation took {wall / 60:.1f} min with {jobs} run{'s' if jobs > 1 else ''} at a time "
-            f"(less when finished runs or evaluations were reused).", "", md_table(["model", "training (min)", "evaluation (min)"], rows), ""]
+            f"(less when finished runs or evaluations were reused).", "",
+            md_table(["model", "training (min)", "evaluation (min)"], rows), ""]
 
 
 def write_report(out: Path, preset: str, split: str, results: dict[str, list[dict[str, Any]]],
                  curves: dict[str, list[dict[str, Any]]], supervision: dict[float, dict[str, Any]],
-                 run_dirs: dict[str, Path], wall: float, seeds: int, data: str | None = None, jobs: int = 1) -> Path:
+                 run_dirs: dict[str, Path], wall: float, seeds: int, data: str | None = None,
+                 jobs: int = 1) -> Path:
     from sl3.evaluate import plots
 
     first = {k: v[0] for k, v in results.items()}
