@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from sl3.errors import UsageError
-from sl3.train.config import (RETIRED, RETIRED_IN, RULES, TrainConfig, check_device, check_fields, epochs_overrides, parse_config, preset_config,
-                              with_defaults)
+from sl3.train.config import (RETIRED, RETIRED_IN, RULES, TrainConfig, check_device, check_fields, epochs_overrides,
+                              parse_config, preset_config, with_defaults)
 from sl3.train.setup import subset_demos
 
 HERE = Path(__file__).parent

@@ -1,8 +1,9 @@
 """Runs trained and evaluated side by side: `sl3 reproduce --jobs N` and `--experiments --jobs N`.
 
-Each job is one spawned worker process with cores // N torch threads and a log prefix naming its run. The
-quick models are small: one process a core keeps two cores busier than two threads in one process (measured
-for `make reproduce` in docs/experiments/2026-12-21-quick-preset-speed.md). A stop (Ctrl-C, SIGTERM) reaches
+Each job is one spawned worker process with cores // N torch threads and a log prefix naming its run: the
+quick models are small, and one process a core is expected to keep the cores busier than several threads in one
+(not measured against one job on two threads; `make reproduce` with --jobs 2 is timed in
+docs/experiments/2026-12-21-quick-preset-speed.md). A stop (Ctrl-C, SIGTERM) reaches
 every running worker, which checkpoints at its next safe point (`sl3.train.stop`); the jobs not started never
 start, and the same command resumes them.
 """

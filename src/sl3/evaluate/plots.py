@@ -212,8 +212,8 @@ LADDER_CAPTION = ("End-to-end success with each component of the agent replaced 
                   "(docs/evaluation.md, the ladder).")
 CURVES_CAPTION = ("Left: each model's train (dashed) and dev (solid) negative log-likelihood per epoch, the update "
                   "phases laid end to end. Middle: segmentation accuracy of the unannotated train demos after each "
-                  "iteration's segmentation (the HMM, then the latent loop's). Right: how often q's labels of those demos name the "
-                  "same skill (subgoal type and object), type, object, or exact text as the held-back human "
+                  "iteration's segmentation (the HMM, then the latent loop's). Right: how often q's labels of those "
+                  "demos name the same skill (subgoal type and object), type, object, or exact text as the held-back human "
                   "description of the gold segment they overlap most.")
 SEGMENTS_CAPTION = ("Unannotated train demonstrations after {when}: the top row of each panel is (SL)^3's "
                     "segmentation and its generated labels, the row under it the gold segments with the human step "

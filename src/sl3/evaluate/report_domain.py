@@ -270,8 +270,8 @@ ONLINE_CAPTION = ("(SL)^3's online success per step type (pi_E on pi_C's step fr
                   "start), whiskers the 95% Wilson intervals, n under each type.")
 CURVES_CAPTION = ("Left: each model's train (dashed) and dev (solid) negative log-likelihood per epoch, the update "
                   "phases laid end to end. Middle: segmentation accuracy of the unannotated train demonstrations "
-                  "after each iteration's segmentation (the HMM, then the latent loop's). Right: how often q's labels of those "
-                  "demonstrations name the same skill, kind, object, or exact text as the held-back description of "
+                  "after each iteration's segmentation (the HMM, then the latent loop's). Right: how often q's "
+                  "labels of those demonstrations name the same skill, kind, object, or exact text as the held-back description of "
                   "the gold segment they overlap most.")
 SEGMENTS_CAPTION = ("Unannotated training demonstrations after {when}: the top row of each panel is (SL)^3's "
                     "segmentation with q's labels, the row under it the expert's steps with their narration (never "
