@@ -93,7 +93,9 @@ def curves_figure(c: dict[str, Any]) -> Figure | None:
         acc = [100 * s["accuracy"] for s in c["segmentation"]]
         ax.plot(names, acc, "-o", color="C3")
         for x, y in zip(names, acc):
-            ax.annotate(f"{y:.1f}", (x, y), textcoords="offset points", xytext=(0, 6), ha="center", fontsize=8)
+            # below the point near the top, where a label above it would run into the title
+            ax.annotate(f"{y:.1f}", (x, y), textcoords="offset points", xytext=(0, -14 if y > 90 else 6),
+                        ha="center", fontsize=8)
     # on the full scale, as the labels beside it: a zoomed axis drew a 0.6-point change as a collapse
     ax.set(ylabel="% of actions in the right segment", title="Segmentation, unannotated train demos", ylim=(0, 100))
     ax = axes[2]
