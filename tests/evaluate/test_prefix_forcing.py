@@ -140,3 +140,109 @@ def test_sl3_is_never_forced(setting: tuple[Any, list[Any], Any]) -> None:
     # interaction is not
     assert on["mean"]["n"] == off["mean"]["n"] == len(d.trajectory.subgoals)
     assert on["mean"]["rate"] < 1.0 and off["mean"]["rate"] < 1.0 and not ex.forced
+
+
+
+class SpyEnv:
+    """The env, knowing the class-level actions of its episode so far: the restored expert prefix (from the
+    trajectory, `action_spec`) and every action stepped (pi_E's as given, the expert's from the trajectory)."""
+
+    def __init__(self, env: Any) -> None:
+        self.env, self.history = env, []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.__dict__["env"], name)
+
+    def reset(self, **kw: Any) -> Any:
+        from sl3.alfred.language import action_spec
+
+        opts = kw.get("options") or {}
+        out = self.env.reset(**kw)
+        n = opts.get("expert_steps", 0) or 0
+        self.history = [action_spec(a) for a in opts["trajectory"].low_actions[:n]]
+        return out
+
+    def step(self, action: Any) -> Any:
+        from sl3.alfred.language import action_spec
+        from sl3.interface import ActionSpec
+
+        out = self.env.step(action)
+        self.history.append(action if isinstance(action, ActionSpec) else action_spec(action))
+        return out
+
+
+class ContextExecutor:
+    """pi_E stand-in with a context of C actions (`ExecutorConfig.context_steps`): it records what each step
+    was started on beside what the env's episode had done by then, then turns left twice and stops."""
+
+    def __init__(self, c: int, env: SpyEnv | None = None) -> None:
+        self.config = type("Config", (), {"context_steps": c})()
+        self.env = env
+        # (context actions, their observations' state rows, the env's last C actions then)
+        self.started: list[tuple[tuple[Any, ...], np.ndarray | None, tuple[Any, ...] | None]] = []
+
+    def start(self, description: str, context_actions: Any = (), context_observations: Any = None) -> int:
+        acts = tuple(context_actions)[len(context_actions) - min(len(context_actions), self.config.context_steps):]
+        rows = None
+        if acts:
+            rows = Observations.coerce(context_observations).state_feats.numpy()
+            assert len(rows) >= len(context_actions)
+            rows = rows[len(context_actions) - len(acts):len(context_actions)]
+        truth = None if self.env is None else tuple(self.env.history[-self.config.context_steps:])
+        self.started.append((acts, rows, truth))
+        return 0
+
+    def fork(self, state: int) -> int:
+        return state
+
+    def step(self, state: int, *obs: Any, **_: Any) -> tuple[_Out, int]:
+        from sl3.interface import ActionSpec
+
+        return (_Out(None, True), state) if state >= 2 else (_Out(ActionSpec("RotateLeft"), False), state + 1)
+
+    def decode_segment(self, description: str, observations: Any, max_steps: int | None = None,
+                       state: int | None = None) -> list[Any]:
+        return []
+
+
+def test_a_pi_e_with_a_context_reads_the_last_actions_online_and_offline(setting: tuple[Any, list[Any], Any]) -> None:
+    """Online, every step's pi_E (subtask k's first, and each next one `continue_plan` writes) is started on
+    the last C actions of the episode so far, the expert's restored prefix and the agent's own alike; the
+    first one of subtask k with the observation store's rows before them. Offline, on the gold prefix's last
+    C actions."""
+    env, demos, store = setting
+    d = demos[0]
+    c = 3
+    spy = SpyEnv(env)
+    ex = ContextExecutor(c, spy)
+    policy = SL3Policy(controller=ScriptController(d.num_segments), executor=ex)
+    assert policy.reads_prefix and not policy.forces_prefix
+    online_subtasks(Agent(policy), spy, [d], max_steps=100)
+    assert len(ex.started) > d.num_segments  # continue_plan went on past some subtask
+    assert all(acts == truth for acts, _, truth in ex.started)
+    assert any(len(acts) == c and acts[-1].action == "RotateLeft" for acts, _, _ in ex.started)
+    rows = store.demo(d.episode_id).state_feats.numpy()
+    firsts = [(acts, obs) for acts, obs, _ in ex.started if not acts or acts[-1].action != "RotateLeft"]
+    cuts = [0, *d.gold_boundaries]
+    assert [a for a, _ in firsts] == [tuple(d.actions[max(0, b - c):b]) for b in cuts]
+    for (acts, obs), b in zip(firsts, cuts):
+        if acts:
+            np.testing.assert_array_equal(obs, rows[b - len(acts):b])
+    ex = ContextExecutor(c)
+    offline_subtasks(Agent(SL3Policy(controller=ScriptController(d.num_segments), executor=ex)), [d], store)
+    assert [a for a, _, _ in ex.started] == [tuple(d.actions[max(0, b - c):b]) for b in cuts]
+
+
+def test_end_to_end_steps_read_the_agents_own_last_actions(setting: tuple[Any, list[Any], Any]) -> None:
+    """End to end, pi_E of each plan step is started on the last C actions of the agent's own episode."""
+    from sl3.evaluate.online import end_to_end
+    from sl3.interface import ActionSpec
+
+    env, demos, _ = setting
+    d = demos[0]
+    spy = SpyEnv(env)
+    ex = ContextExecutor(3, spy)
+    end_to_end(Agent(SL3Policy(controller=ScriptController(4), executor=ex)), spy, [d.trajectory], [d.goal])
+    left = ActionSpec("RotateLeft")
+    assert [a for a, _, _ in ex.started] == [(), (left, left), (left,) * 3, (left,) * 3]
+    assert all(acts == truth for acts, _, truth in ex.started)

@@ -21,7 +21,7 @@ import torch
 from sl3.alfred.language import is_navigation_description
 from sl3.errors import UsageError
 from sl3.sim.grounding import grounding
-from sl3.interface import ActionSpec
+from sl3.interface import ActionSpec, Observations
 from sl3.policies import Policy
 
 MAX_FAILS = 10  # ALFRED's evaluation: an episode ends at its 10th refused action
@@ -121,6 +121,8 @@ class Agent:
     steps: list[str] = field(default_factory=list, init=False)
     _rollout: Any = field(default=None, init=False, repr=False)
     _step_actions: int | None = field(default=None, init=False, repr=False)  # None: no step under way
+    # the episode's actions so far and the observation before each, for a policy that reads them (reads_prefix)
+    _past: list[tuple[dict[str, Any], ActionSpec]] = field(default_factory=list, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.descriptions not in DESCRIPTION_SOURCES:
@@ -150,6 +152,7 @@ class Agent:
         if not isinstance(goal, str) or not goal.strip():
             raise UsageError(f"reset(goal): the goal must be a non-empty text, got {goal!r}")
         self.goal, self.steps, self._rollout, self._step_actions = " ".join(goal.split()), [], None, None
+        self._past = []
 
     @property
     def step(self) -> str | None:
@@ -186,7 +189,7 @@ class Agent:
                 if desc is None:
                     return None
                 self.steps.append(desc)
-                self._rollout, self._step_actions = self.executor.start(desc), 0
+                self._rollout, self._step_actions = self.policy.start_executor(desc, *self._prefix()), 0
             if not self.policy.flat and self._step_actions >= self.max_subtask_steps:
                 self._step_actions = None
                 continue
@@ -196,7 +199,20 @@ class Agent:
                 self._step_actions = None
                 continue
             self._step_actions += 1
+            if self.policy.reads_prefix:
+                self._past.append((observation, out.action))
             return out.action
+
+    def _prefix(self) -> tuple[Observations | None, tuple[ActionSpec, ...]]:
+        """What `act` has done this episode as much as the policy reads it when a step starts
+        (`sl3.evaluate.history`)."""
+        from sl3.evaluate.history import history_length
+
+        n = history_length(self.policy)
+        past = self._past if n is None else self._past[-n:] if n else []
+        if not past:
+            return None, ()
+        return Observations.stack([obs_tensors(o) for o, _ in past]), tuple(a for _, a in past)
 
     # ------------------------------------------------------------------ the evaluation protocols
 
