@@ -171,6 +171,25 @@ def test_ladder_runs_every_rung_on_the_same_episodes(setting: tuple[Any, list[An
     assert len({r["success_rate"]["n"] + r["skipped_goal_at_start"] for r in out["rows"]}) == 1
 
 
+def test_the_ladder_replays_each_expert_once_for_all_its_rungs(setting: tuple[Any, list[Any]],
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """The expert's segment poses (expert navigation's targets, a pi_E miss's distance) are the same for every
+    rung: one replay per episode, and each rung's episodes as with a replay of its own."""
+    import sl3.evaluate.ladder as lad
+
+    env, demos = setting
+    rungs = [Rung("gold", "expert", "expert"), Rung("gold", "pi_E", "expert"), Rung("pi_C", "pi_E", "pi_E")]
+    calls: list[str] = []
+    real = lad.expert_segment_poses
+    monkeypatch.setattr(lad, "expert_segment_poses", lambda e, t: calls.append(t.task_id) or real(e, t))
+    out = ladder(_agent(["Go to the sink"]), env, demos[:3], rungs)
+    assert sorted(calls) == sorted({d.trajectory.task_id for d in demos[:3]})
+    for rung, row in zip(rungs, out["rows"]):
+        alone = rung_results(rung, _agent(["Go to the sink"]), env, [d.trajectory for d in demos[:3]],
+                             [d.goal for d in demos[:3]], [d.descriptions for d in demos[:3]], progress="")
+        assert row["episodes"] == alone["episodes"]
+
+
 def test_ladder_table_and_figure(setting: tuple[Any, list[Any]]) -> None:
     from sl3.evaluate.ladder_plot import ladder_figure
     from sl3.evaluate.tables import ladder_table

@@ -84,7 +84,7 @@ class _Run:
 
     def __init__(self, rung: Rung, agent: Agent, env: Any, traj: Trajectory, goal: str,
                  gold_plan: Sequence[str] | None, max_steps: int, max_subtask_steps: int,
-                 max_fails: int | None) -> None:
+                 max_fails: int | None, poses: dict[str, list[Any]] | None = None) -> None:
         from sl3.evaluate.history import recorded
         from sl3.sim.actions import executed_spec
 
@@ -97,6 +97,8 @@ class _Run:
         self.cursor = 0  # gold subgoals matched so far
         self.pending: str | None = None
         self.expert_poses: list[Any] | None = None
+        # the expert's segment poses by task id, shared by the rungs of one ladder (one replay per episode)
+        self.poses = {} if poses is None else poses
         # (step, description, how pi_E's navigation ended or None) of a navigation step not judged yet
         self.nav_miss: tuple[int, str, dict[str, Any] | None] | None = None
 
@@ -281,8 +283,10 @@ class _Run:
         if info["goal_satisfied"]:
             return None
         if self.rung.navigation in ("expert", "pi_E"):  # pi_E's: only to say how far a miss ended from it
-            self.expert_poses = expert_segment_poses(self.env, self.traj)
-            self.env.reset(options={"trajectory": self.traj})
+            if self.traj.task_id not in self.poses:
+                self.poses[self.traj.task_id] = expert_segment_poses(self.env, self.traj)
+                self.env.reset(options={"trajectory": self.traj})
+            self.expert_poses = self.poses[self.traj.task_id]
         done = False
         for _ in range(MAX_PLAN_LEN):
             desc = self.next_step()
@@ -367,24 +371,26 @@ def expert_segment_poses(env: Any, traj: Trajectory) -> list[Any]:
 
 def run_episode(rung: Rung, agent: Agent, env: Any, traj: Trajectory, goal: str,
                 gold_plan: Sequence[str] | None = None, max_steps: int = 1000, max_subtask_steps: int = MAX_SUBTASK_STEPS,
-                max_fails: int | None = MAX_FAILS) -> Episode | None:
-    """One episode of `rung` from the initial state; None when the goal already holds there (not scored)."""
+                max_fails: int | None = MAX_FAILS, poses: dict[str, list[Any]] | None = None) -> Episode | None:
+    """One episode of `rung` from the initial state; None when the goal already holds there (not scored).
+    ``poses``: the expert's segment poses by task id, filled and reused (`expert_segment_poses`)."""
     if rung.controller == "gold" and gold_plan is None:
         raise ValueError("a gold-plan rung needs the demonstration's plan")
-    return _Run(rung, agent, env, traj, goal, gold_plan, max_steps, max_subtask_steps, max_fails).run()
+    return _Run(rung, agent, env, traj, goal, gold_plan, max_steps, max_subtask_steps, max_fails, poses).run()
 
 
 def rung_results(rung: Rung, agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals: Sequence[str],
                  gold_plans: Sequence[Sequence[str]] | None = None, max_steps: int = 1000,
                  max_subtask_steps: int = MAX_SUBTASK_STEPS, max_fails: int | None = MAX_FAILS,
-                 progress: str | None = None) -> dict[str, Any]:
+                 progress: str | None = None, poses: dict[str, list[Any]] | None = None) -> dict[str, Any]:
     """Success rate (with by_task_type), ALFRED's SR, GC, PLW-SR and PLW-GC (`alfred`, overall and by task
-    type: sl3.evaluate.metrics.alfred_metrics), the count of each first-failure reason, and every episode."""
+    type: sl3.evaluate.metrics.alfred_metrics), the count of each first-failure reason, and every episode.
+    ``poses``: `run_episode`'s, shared across the rungs of a ladder."""
     rate, by_type, reasons, episodes, skipped = Rate(), {}, {}, [], 0
     scores: list[tuple[str, EpisodeScore]] = []
     items = list(zip(trajectories, goals, gold_plans or [None] * len(trajectories)))
     for traj, goal, plan in progress_bar(items, desc=progress or rung.name, unit="episode", disable=progress == ""):
-        ep = run_episode(rung, agent, env, traj, goal, plan, max_steps, max_subtask_steps, max_fails)
+        ep = run_episode(rung, agent, env, traj, goal, plan, max_steps, max_subtask_steps, max_fails, poses)
         if ep is None:
             skipped += 1
             continue
@@ -441,9 +447,10 @@ def ladder(agent: Agent, env: Any, demos: Sequence[Any], rungs: Sequence[Rung] |
     if agent.policy.flat:
         return {"note": f"the ladder needs a hierarchical policy; {agent.policy.name} is flat"}
     rows = []
+    poses: dict[str, list[Any]] = {}  # the expert's replay is the same for every rung: once per episode
     for rung in rungs or all_rungs():
         res = rung_results(rung, agent, env, [d.trajectory for d in demos], [d.goal for d in demos],
-                           [d.descriptions for d in demos], max_steps, max_subtask_steps, max_fails)
+                           [d.descriptions for d in demos], max_steps, max_subtask_steps, max_fails, poses=poses)
         rows.append({"controller": rung.controller, "navigation": rung.navigation,
                      "interactions": rung.interactions, "learned_only": rung.learned_only, **res})
     return {"rows": rows}
