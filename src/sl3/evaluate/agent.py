@@ -206,13 +206,13 @@ class Agent:
     def _prefix(self) -> tuple[Observations | None, tuple[ActionSpec, ...]]:
         """What `act` has done this episode as much as the policy reads it when a step starts
         (`sl3.evaluate.history`)."""
-        from sl3.evaluate.history import history_length
+        from sl3.evaluate.history import history_length, observation_rows
 
         n = history_length(self.policy)
         past = self._past if n is None else self._past[-n:] if n else []
         if not past:
             return None, ()
-        return Observations.stack([obs_tensors(o) for o, _ in past]), tuple(a for _, a in past)
+        return observation_rows([o for o, _ in past]), tuple(a for _, a in past)
 
     # ------------------------------------------------------------------ the evaluation protocols
 

@@ -18,10 +18,12 @@ import torch
 from sl3.interface import ActionSpec, Observations
 
 
-def _rows(observations: Sequence[dict[str, Any]]) -> Observations:
+def observation_rows(observations: Sequence[dict[str, Any]]) -> Observations:
+    """Env observations as Observations rows, objects padded (masked out) to the most any step shows (a
+    Minigrid view shows more or fewer objects from step to step)."""
     from sl3.evaluate.agent import obs_tensors
 
-    return Observations.stack([obs_tensors(o) for o in observations])
+    return Observations.concat([Observations.stack([obs_tensors(o)]) for o in observations])
 
 
 class Recorded:
@@ -79,7 +81,7 @@ class Recorded:
             assert self._prefix is not None
             parts.append(self._prefix.select(torch.arange(len(self._prefix) - restored, len(self._prefix))))
         if stepped:
-            parts.append(_rows(stepped))
+            parts.append(observation_rows(stepped))
         return Observations.concat(parts), tuple(self.actions[-n:])
 
 
