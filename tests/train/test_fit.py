@@ -86,6 +86,7 @@ class _Seg:
     actions: tuple
     episode_id: str
     start: int
+    context: tuple = ()
 
 
 class _Store:

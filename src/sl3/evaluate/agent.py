@@ -20,6 +20,7 @@ import torch
 
 from sl3.alfred.language import is_navigation_description
 from sl3.errors import UsageError
+from sl3.evaluate.history import history_length, obs_tensors, observation_rows
 from sl3.sim.grounding import grounding
 from sl3.interface import ActionSpec, Observations
 from sl3.policies import Policy
@@ -47,12 +48,6 @@ def plan_cap(domain: Any) -> int:
         raise ValueError(f"the {getattr(domain, 'name', type(domain).__name__)} domain's max_plan_len must be an "
                          f"integer >= 1, got {cap!r}")
     return cap
-
-
-def obs_tensors(obs: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """An env observation's (K, F) float, (K,) bool and (S,) float tensors (its "mission" is not read)."""
-    return (torch.as_tensor(obs["obs_feats"], dtype=torch.float32), torch.as_tensor(obs["obs_mask"], dtype=torch.bool),
-            torch.as_tensor(obs["state_feats"], dtype=torch.float32))
 
 
 def expert_observations(env: Any, trajectory: Any) -> list[dict[str, Any]]:
@@ -206,8 +201,6 @@ class Agent:
     def _prefix(self) -> tuple[Observations | None, tuple[ActionSpec, ...]]:
         """What `act` has done this episode as much as the policy reads it when a step starts
         (`sl3.evaluate.history`)."""
-        from sl3.evaluate.history import history_length, observation_rows
-
         n = history_length(self.policy)
         past = self._past if n is None else self._past[-n:] if n else []
         if not past:

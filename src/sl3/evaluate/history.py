@@ -18,11 +18,15 @@ import torch
 from sl3.interface import ActionSpec, Observations
 
 
+def obs_tensors(obs: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """An env observation's (K, F) float, (K,) bool and (S,) float tensors (its "mission" is not read)."""
+    return (torch.as_tensor(obs["obs_feats"], dtype=torch.float32), torch.as_tensor(obs["obs_mask"], dtype=torch.bool),
+            torch.as_tensor(obs["state_feats"], dtype=torch.float32))
+
+
 def observation_rows(observations: Sequence[dict[str, Any]]) -> Observations:
     """Env observations as Observations rows, objects padded (masked out) to the most any step shows (a
     Minigrid view shows more or fewer objects from step to step)."""
-    from sl3.evaluate.agent import obs_tensors
-
     return Observations.concat([Observations.stack([obs_tensors(o)]) for o in observations])
 
 

@@ -43,6 +43,7 @@ class _ScriptedExecutor:
 class _ScriptedPolicy:
     flat = False
     forces_prefix = False
+    reads_prefix = False
     segments = True
     name = "scripted"
 
