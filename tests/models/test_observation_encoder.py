@@ -38,6 +38,43 @@ def test_packed_matches_dense_values_and_gradients():
     torch.testing.assert_close(g_got[-1][~mask], torch.zeros_like(g_got[-1][~mask]))
 
 
+def masked_named_reference(h: torch.Tensor, named: torch.Tensor) -> list[torch.Tensor]:
+    """Goal match's pools as first written: the unnamed slots masked to -inf before the max."""
+    count = named.sum(1, keepdim=True)
+    mean = (h * named[..., None]).sum(1) / count.clamp(min=1)
+    mx = h.masked_fill(~named[..., None], float("-inf")).max(1).values
+    return [mean, torch.where(count > 0, mx, torch.zeros_like(mx)), (count > 0).to(h.dtype)]
+
+
+def test_the_unmasked_max_pools_equal_the_masked_ones_values_and_gradients():
+    """The hiddens are >= 0 and the empty slots 0, so a plain max is the masked max: the same values, and the
+    same gradients of every weight (exactly: the encoder's own pools, against the masked reference)."""
+    torch.manual_seed(1)
+    enc = ObservationEncoder(obs_dim=9, state_dim=5, hidden=16, d_model=8, match=True)
+    nn.init.normal_(enc.out.weight)
+    feats = torch.randn(6, 7, 9)
+    feats[..., 0] = (torch.rand(6, 7) < 0.3).float()  # column 0: the named class
+    mask = torch.rand(6, 7) < 0.5
+    mask[2] = False
+    state = torch.randn(6, 5)
+    query = torch.zeros(1, 9)
+    query[0, 0] = 1.0
+    pooled, h, m, st = enc.encode(feats, mask, state)
+    named = m & (feats[..., 0] > 0.5)
+    assert named.any() and (~named.any(1)).any()  # some steps name an object, some none
+    mx = h.masked_fill(~m[..., None], float("-inf")).max(1).values
+    want = [pooled[0], torch.where(m.any(1, keepdim=True), mx, torch.zeros_like(mx))] + \
+        masked_named_reference(h, named) + st
+    got = pooled + enc.named_pool(feats, h, m, query) + st
+    for a, b in zip(got, want):
+        assert torch.equal(a, b)
+    loss_got = enc.out(torch.cat(got, -1)).square().sum()
+    loss_want = enc.out(torch.cat(want, -1)).square().sum()
+    for a, b in zip(torch.autograd.grad(loss_got, list(enc.parameters()), retain_graph=True),
+                    torch.autograd.grad(loss_want, list(enc.parameters()))):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-6)
+
+
 def test_goal_match_pools_the_rows_the_description_names():
     torch.manual_seed(2)
     enc = ObservationEncoder(obs_dim=9, state_dim=5, hidden=16, d_model=8, match=True)

@@ -89,15 +89,16 @@ class ObservationEncoder(nn.Module):
         if self.obs_dim:
             # The MLP runs on the visible objects only, packed: about 10 of the 40 slots are filled in ALFRED
             # (measured on train), and the padded slots never reach the pooled output.
-            visible = nn.functional.relu(self.obj(obs_feats[m].float()))  # (visible objects, h)
-            h = visible.new_zeros((*m.shape, visible.shape[-1])).masked_scatter(m[..., None], visible)
+            # Scattered back by index, not by mask: the same values and gradients, and masked_scatter's
+            # backward (a masked_select of the whole padded gradient) was a fifth of a pi_E training step.
+            where = m.reshape(-1).nonzero().squeeze(1)
+            visible = nn.functional.relu(self.obj(obs_feats.reshape(-1, obs_feats.shape[-1]).index_select(0, where).float()))
+            h = visible.new_zeros((m.numel(), visible.shape[-1])).index_copy(0, where, visible).reshape(*m.shape, -1)
             count = m.sum(1, keepdim=True).clamp(min=1)
             pooled.append(h.sum(1) / count)
-            if h.shape[1]:
-                mx = h.masked_fill(~m[..., None], float("-inf")).max(1).values
-                pooled.append(torch.where(m.any(1, keepdim=True), mx, torch.zeros_like(mx)))
-            else:
-                pooled.append(h.new_zeros((n, h.shape[-1])))
+            # The hiddens are >= 0 (a ReLU) and the empty slots 0, so the plain max is the max over the visible
+            # objects, and 0 for a step that shows none; masking the slots to -inf first cost a sixth of a step.
+            pooled.append(h.max(1).values if h.shape[1] else h.new_zeros((n, h.shape[-1])))
         state = [self.state(state_feats.float())] if self.state_dim else []
         return pooled, h, m, state
 
@@ -107,10 +108,8 @@ class ObservationEncoder(nn.Module):
         flag 0 for a step that lists none of them."""
         named = m & (torch.einsum("nkf,nf->nk", obs_feats.float(), weights.float().expand(h.shape[0], -1)) > 0.5)
         count = named.sum(1, keepdim=True)
-        mean = (h * named[..., None]).sum(1) / count.clamp(min=1)
-        if h.shape[1]:
-            mx = h.masked_fill(~named[..., None], float("-inf")).max(1).values
-            mx = torch.where(count > 0, mx, torch.zeros_like(mx))
-        else:
-            mx = h.new_zeros(mean.shape)
+        kept = h * named[..., None]
+        mean = kept.sum(1) / count.clamp(min=1)
+        # >= 0 hiddens (`encode`): the max of the named ones, 0 where none is named
+        mx = kept.max(1).values if h.shape[1] else h.new_zeros(mean.shape)
         return [mean, mx, (count > 0).to(h.dtype)]
