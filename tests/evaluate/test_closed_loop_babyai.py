@@ -125,33 +125,3 @@ def test_the_plan_cap_is_the_domains(tmp_path: Path, s2s2s_run: tuple[Path, Path
     short = Agent(SL3Policy(controller=_Controller(n_steps), executor=_TurnOnce()), grounded=False, max_plan_len=25)
     obs, _ = tracked.reset(seed=dom.seed_base("eval") + 3)
     assert rollout_episode(short, tracked, obs, max_subtask_steps=5) == ([str(k) for k in range(25)], 25)
-
-
-class _TurnOnceReading(_TurnOnce):
-    """`_TurnOnce` with a context of `c` actions: records what each step was started on."""
-
-    def __init__(self, c: int) -> None:
-        self.config = type("Config", (), {"context_steps": c})()
-        self.contexts: list[tuple[str, ...]] = []
-
-    def start(self, description: str, context_actions: Any = (), context_observations: Any = None) -> list[bool]:
-        from sl3.interface import Observations
-
-        if context_actions:
-            assert len(Observations.coerce(context_observations)) >= len(context_actions)
-        self.contexts.append(tuple(a.action for a in context_actions))
-        return [True]
-
-
-def test_closed_loop_steps_read_the_episodes_last_actions(tmp_path: Path) -> None:
-    """In Minigrid as in ALFRED, pi_E with a context starts each step on the episode's last C actions."""
-    from sl3.evaluate.history import recorded
-
-    dom = BabyAIDomain(tmp_path, level="GoToLocal", demos=2)
-    ex = _TurnOnceReading(2)
-    agent = Agent(SL3Policy(controller=_Controller(4), executor=ex), grounded=False, max_plan_len=plan_cap(dom))
-    env = recorded(_Tracked(dom.make_env()), agent.policy)
-    obs, _ = env.reset(seed=dom.seed_base("eval") + 3)
-    plan, n = rollout_episode(agent, env, obs, 10)
-    assert (plan, n) == (["0", "1", "2", "3"], 4)
-    assert ex.contexts == [(), ("left",), ("left", "left"), ("left", "left")]

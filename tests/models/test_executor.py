@@ -19,12 +19,12 @@ from .conftest import LANG, MATCH_LANG, OBS_DIM, SPECS, STATE_DIM, random_action
 DESCS = ["Go to the fridge", "pick up the apple and put it away"]
 
 
-def _executor(mode: str, kind: str, t5_dir, goal: str = "", context: int = 0) -> Executor:
-    """``goal``: "" or "match" (goal match); ``context``: pi_E's context_steps."""
+def _executor(mode: str, kind: str, t5_dir, goal: str = "") -> Executor:
+    """``goal``: "" or "match" (goal match)."""
     bb = BackboneConfig(kind=f"hf:{t5_dir}") if kind == "t5" else BackboneConfig(d_model=32, n_heads=2, d_ff=64)
     torch.manual_seed(0)
     cfg = ExecutorConfig(backbone=bb, action_mode=mode, obs_dim=OBS_DIM, state_dim=STATE_DIM,
-                         goal_match=goal == "match", context_steps=context)
+                         goal_match=goal == "match")
     return Executor(cfg, texts=DESCS, specs=SPECS, language=MATCH_LANG if cfg.goal_match else LANG).eval()
 
 
@@ -66,54 +66,6 @@ def test_segment_scores_equal_one_step_at_a_time(mode, kind, goal, t5_dir):
     torch.testing.assert_close(chunked, s, atol=1e-5, rtol=1e-5)
     ll = ex.log_likelihood([DESCS[1]], [acts[1:4]], [Observations.coerce(obs).segment(1, 3)])
     assert abs(float(ll[0].detach()) - float(s[1, 2, 1])) < 1e-4
-
-
-@pytest.mark.parametrize("mode,kind,goal", WITH_GOAL)
-def test_context_scores_equal_rollouts_started_on_the_actions_before(mode, kind, goal, t5_dir):
-    """With a context of C actions, S[k, l, j] is the log-probability of a rollout started on the (up to) C
-    actions before k and their observations, then teacher-forced on the segment and STOP; the batched
-    likelihood of training agrees, and the context changes the scores (it is read)."""
-    c, n, big_l = 2, 6, 3
-    ex = _executor(mode, kind, t5_dir, goal, context=c)
-    acts = random_actions(n, 4)
-    obs = synthetic_obs(n + 1, 5)
-    rows = Observations.coerce(obs)
-    s = ex.score_segments(DESCS, acts, obs, max_len=big_l)
-    for k in range(n):
-        ctx = acts[max(0, k - c):k]
-        for j, desc in enumerate(DESCS):
-            for l_ in range(min(big_l, n - k)):
-                state = ex.start(desc, acts[:k], rows.select(torch.arange(k)) if k else None)
-                total = 0.0
-                for t in range(l_ + 1):
-                    lp, state = ex.force(state, *_at(obs, k + t), acts[k + t])
-                    total += lp
-                stop_lp, _ = ex.force(state, *_at(obs, k + l_ + 1), None)
-                assert abs(float(s[k, l_, j]) - (total + stop_lp)) < 1e-4, (k, l_, j)
-                ll = ex.log_likelihood([desc], [acts[k:k + l_ + 1]], [rows.segment(k - len(ctx), len(ctx) + l_ + 1)],
-                                       [ctx])
-                assert abs(float(ll[0].detach()) - float(s[k, l_, j])) < 1e-4, (k, l_, j)
-    chunked = ex.score_segments(DESCS, acts, obs, max_len=big_l, max_tokens=8)
-    torch.testing.assert_close(chunked, s, atol=1e-5, rtol=1e-5)
-    # the same weights without the context score the later segments differently
-    ex.config.context_steps = 0
-    plain = ex.score_segments(DESCS, acts, obs, max_len=big_l)
-    torch.testing.assert_close(plain[0], s[0])  # nothing before the first action
-    assert not torch.allclose(plain[2:], s[2:])
-
-
-def test_context_start_reads_only_the_last_c_actions(t5_dir):
-    ex = _executor("compact", "tiny", t5_dir, context=2)
-    acts = random_actions(5, 6)
-    rows = Observations.coerce(synthetic_obs(6, 7))
-    obs5 = rows.select(torch.arange(5))
-    full = ex.start(DESCS[0], acts, obs5)
-    last = ex.start(DESCS[0], acts[3:], rows.select(torch.arange(3, 5)))
-    a, _ = ex.step(full, *_at(synthetic_obs(6, 7), 5))
-    b, _ = ex.step(last, *_at(synthetic_obs(6, 7), 5))
-    torch.testing.assert_close(a.log_probs, b.log_probs)
-    with pytest.raises(ValueError, match="context observations"):
-        ex.start(DESCS[0], acts, rows.select(torch.arange(2)))
 
 
 def _stop_after(ex: Executor, desc, seg, obs, k) -> float:

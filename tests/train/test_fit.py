@@ -86,7 +86,6 @@ class _Seg:
     actions: tuple
     episode_id: str
     start: int
-    context: tuple = ()
 
 
 class _Store:

@@ -53,13 +53,11 @@ def test_toy_domain_runs_algorithm_1(toy_run: Path) -> None:
     assert read_header(toy_run / "segmentations" / "it2.jsonl") == SegmentationsHeader("train", None)
 
 
-def held_out_accuracy(run: Path) -> float:
-    """Segmentation accuracy of the run's pi_E DP on the corridor's test demonstrations (layouts never seen in
-    training) against their gold boundaries."""
+def test_toy_domain_segments_held_out_demos(toy_run: Path) -> None:
     domain = CorridorDomain()
-    policy = policy_class("sl3").load(run, domain.language).eval()
-    demos = domain.demonstrations("test")
-    store = domain.observations(demos, run / "unused.npz")
+    policy = policy_class("sl3").load(toy_run, domain.language).eval()
+    demos = domain.demonstrations("test")  # layouts never seen in training
+    store = domain.observations(demos, toy_run / "unused.npz")
     pred, gold, ns = [], [], []
     with torch.no_grad():
         for d in demos:
@@ -68,11 +66,7 @@ def held_out_accuracy(run: Path) -> float:
             pred.append(list(b))
             gold.append(list(d.gold_boundaries))
             ns.append(len(d.actions))
-    return segmentation_metrics(pred, gold, ns)["accuracy"]
-
-
-def test_toy_domain_segments_held_out_demos(toy_run: Path) -> None:
-    acc = held_out_accuracy(toy_run)
+    acc = segmentation_metrics(pred, gold, ns)["accuracy"]
     assert acc >= 0.95, acc
 
 
@@ -83,21 +77,3 @@ def test_q_reading_views_of_a_domain_that_names_no_objects_is_a_usage_error(tmp_
     cfg.model.q_view = True
     with pytest.raises(UsageError, match=r"--model.q_view: .* names no objects \(row_words\)"):
         train(cfg, tmp_path / "run", domain=CorridorDomain())
-
-
-def test_algorithm_1_with_a_context_segments_the_corridor_as_well(tmp_path: Path) -> None:
-    """pi_E reading the 4 actions before each segment (`model.executor_context`): the whole of Algorithm 1
-    still segments the unannotated and the held-out demonstrations as the paper's pi_E does, and the saved
-    executor keeps its context."""
-    cfg = toy_config()
-    cfg.model.executor_context = 4
-    torch.set_num_threads(1)
-    run = tmp_path / "run"
-    train(cfg, run, domain=CorridorDomain())
-    records = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
-    seg = {r["phase"]: r for r in records if r.get("event") == "segmentation"}
-    assert seg["it2.segment"]["unannotated"]["accuracy"] >= 0.9
-    policy = policy_class("sl3").load(run, CorridorDomain().language)
-    assert policy.executor.config.context_steps == 4 and policy.reads_prefix
-    acc = held_out_accuracy(run)
-    assert acc >= 0.95, acc

@@ -20,9 +20,8 @@ import torch
 
 from sl3.alfred.language import is_navigation_description
 from sl3.errors import UsageError
-from sl3.evaluate.history import history_length, obs_tensors, observation_rows
 from sl3.sim.grounding import grounding
-from sl3.interface import ActionSpec, Observations
+from sl3.interface import ActionSpec
 from sl3.policies import Policy
 
 MAX_FAILS = 10  # ALFRED's evaluation: an episode ends at its 10th refused action
@@ -48,6 +47,12 @@ def plan_cap(domain: Any) -> int:
         raise ValueError(f"the {getattr(domain, 'name', type(domain).__name__)} domain's max_plan_len must be an "
                          f"integer >= 1, got {cap!r}")
     return cap
+
+
+def obs_tensors(obs: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """An env observation's (K, F) float, (K,) bool and (S,) float tensors (its "mission" is not read)."""
+    return (torch.as_tensor(obs["obs_feats"], dtype=torch.float32), torch.as_tensor(obs["obs_mask"], dtype=torch.bool),
+            torch.as_tensor(obs["state_feats"], dtype=torch.float32))
 
 
 def expert_observations(env: Any, trajectory: Any) -> list[dict[str, Any]]:
@@ -116,8 +121,6 @@ class Agent:
     steps: list[str] = field(default_factory=list, init=False)
     _rollout: Any = field(default=None, init=False, repr=False)
     _step_actions: int | None = field(default=None, init=False, repr=False)  # None: no step under way
-    # the episode's actions so far and the observation before each, for a policy that reads them (reads_prefix)
-    _past: list[tuple[dict[str, Any], ActionSpec]] = field(default_factory=list, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.descriptions not in DESCRIPTION_SOURCES:
@@ -147,7 +150,6 @@ class Agent:
         if not isinstance(goal, str) or not goal.strip():
             raise UsageError(f"reset(goal): the goal must be a non-empty text, got {goal!r}")
         self.goal, self.steps, self._rollout, self._step_actions = " ".join(goal.split()), [], None, None
-        self._past = []
 
     @property
     def step(self) -> str | None:
@@ -184,7 +186,7 @@ class Agent:
                 if desc is None:
                     return None
                 self.steps.append(desc)
-                self._rollout, self._step_actions = self.policy.start_executor(desc, *self._prefix()), 0
+                self._rollout, self._step_actions = self.executor.start(desc), 0
             if not self.policy.flat and self._step_actions >= self.max_subtask_steps:
                 self._step_actions = None
                 continue
@@ -194,18 +196,7 @@ class Agent:
                 self._step_actions = None
                 continue
             self._step_actions += 1
-            if self.policy.reads_prefix:
-                self._past.append((observation, out.action))
             return out.action
-
-    def _prefix(self) -> tuple[Observations | None, tuple[ActionSpec, ...]]:
-        """What `act` has done this episode as much as the policy reads it when a step starts
-        (`sl3.evaluate.history`)."""
-        n = history_length(self.policy)
-        past = self._past if n is None else self._past[-n:] if n else []
-        if not past:
-            return None, ()
-        return observation_rows([o for o, _ in past]), tuple(a for _, a in past)
 
     # ------------------------------------------------------------------ the evaluation protocols
 

@@ -36,7 +36,6 @@ import torch
 from sl3.errors import UsageError
 from sl3.evaluate.agent import Agent, plan_cap, run_executor
 from sl3.evaluate.config import EvalConfig
-from sl3.evaluate.history import prefix_of, recorded
 from sl3.evaluate.metrics import Rate
 from sl3.interface import Demonstration
 from sl3.logs import progress, summary
@@ -83,7 +82,7 @@ def rollout_episode(agent: Agent, env: Any, obs: dict[str, Any], max_subtask_ste
         plan.append(desc)
         limit = 10 ** 6 if policy.flat else max_subtask_steps  # a flat step is the whole task: the env's limit
         rollout, obs = run_executor(agent.executor, env, obs, desc, limit, on_step=lambda info: info["done"],
-                                    state=policy.start_executor(desc, *prefix_of(env)), grounded=False)
+                                    state=policy.start_executor(desc), grounded=False)
         actions += rollout.steps
         if policy.flat:
             if policy.has_controller:  # seq2seq2seq: its one step is pi_C's whole plan, greedy as first_step's
@@ -94,7 +93,7 @@ def rollout_episode(agent: Agent, env: Any, obs: dict[str, Any], max_subtask_ste
 
 def end_to_end(agent: Agent, domain: Any, demos: Sequence[Demonstration], max_subtask_steps: int) -> dict[str, Any]:
     """Success rate of whole episodes from the goal alone, decided by the env (`domain.goal_satisfied`)."""
-    env = recorded(_Tracked(domain.make_env()), agent.policy)
+    env = _Tracked(domain.make_env())
     rate = Rate()
     by_type: dict[str, Rate] = {}
     episodes = []
@@ -116,7 +115,7 @@ def online_steps(agent: Agent, domain: Any, demos: Sequence[Demonstration], stor
     """Per-step-type success from the expert's state at each gold step's start (module docstring)."""
     from sl3.evaluate.online import continue_plan
 
-    env = recorded(_Tracked(domain.make_env()), agent.policy)
+    env = _Tracked(domain.make_env())
     by_kind: dict[str, Rate] = {}
     pooled, unmeasured = Rate(), 0
     policy = agent.policy
@@ -124,10 +123,7 @@ def online_steps(agent: Agent, domain: Any, demos: Sequence[Demonstration], stor
         cuts = [0, *d.gold_boundaries]
         for k in range(d.num_segments):
             kind = domain.step_kind(d, k) if hasattr(domain, "step_kind") else "step"
-            prefix: tuple[Any, ...] = (None, ())
-            if policy.reads_prefix and cuts[k]:
-                prefix = (store.demo(d.episode_id).select(torch.arange(cuts[k])), d.actions[:cuts[k]])
-            obs, _ = env.reset(options=domain.reset_options(d, cuts[k]), **({"prefix": prefix} if policy.reads_prefix else {}))
+            obs, _ = env.reset(options=domain.reset_options(d, cuts[k]))
             try:
                 domain.subtask_satisfied(env.env, d, k)
             except ValueError:  # a step the domain cannot test in the world (a search)
@@ -140,7 +136,10 @@ def online_steps(agent: Agent, domain: Any, demos: Sequence[Demonstration], stor
                 reached["ok"] = reached["ok"] or bool(domain.subtask_satisfied(env.env, d, k))
                 return reached["ok"] or info["done"]
 
-            state = policy.start_executor(desc, *prefix_of(env))
+            prefix: tuple[Any, ...] = (None, ())
+            if policy.forces_prefix and cuts[k]:
+                prefix = (store.demo(d.episode_id).select(torch.arange(cuts[k])), d.actions[:cuts[k]])
+            state = policy.start_executor(desc, *prefix)
             first, obs = run_executor(agent.executor, env, obs, desc, max_subtask_steps, on_step=check,
                                       state=state, grounded=False)
             if not reached["ok"] and not env.done:

@@ -85,11 +85,7 @@ class _Run:
     def __init__(self, rung: Rung, agent: Agent, env: Any, traj: Trajectory, goal: str,
                  gold_plan: Sequence[str] | None, max_steps: int, max_subtask_steps: int,
                  max_fails: int | None, poses: dict[str, list[Any]] | None = None) -> None:
-        from sl3.evaluate.history import recorded
-        from sl3.sim.actions import executed_spec
-
-        # a policy that reads the episode's past when a step starts sees every action taken, whoever took it
-        self.rung, self.agent, self.env, self.traj, self.goal = rung, agent, recorded(env, agent.policy, executed_spec), traj, goal
+        self.rung, self.agent, self.env, self.traj, self.goal = rung, agent, env, traj, goal
         self.gold_plan = tuple(gold_plan or ())
         self.max_steps, self.max_subtask_steps, self.max_fails = max_steps, max_subtask_steps, max_fails
         self.subgoals = list(traj.subgoals)
@@ -251,11 +247,8 @@ class _Run:
         budget = min(self.max_steps if self.agent.policy.flat else self.max_subtask_steps,
                      self.max_steps - self.env.steps)
         fails_left = None if self.max_fails is None else self.max_fails - self.ep.failed_actions
-        from sl3.evaluate.history import prefix_of
-
         roll, _ = run_executor(self.agent.executor, self.env, self.env._obs(), desc, budget, on_step=on_step,
-                               max_fails=fails_left, state=self.agent.policy.start_executor(desc, *prefix_of(self.env)),
-                               grounded=self.agent.grounded)
+                               max_fails=fails_left, grounded=self.agent.grounded)
         self.ep.failed_actions += roll.failed
         return roll.stopped, refused
 

@@ -4,7 +4,7 @@
   description from pi_C (teacher-forced on the gold plan prefix) and the gold observations, decodes greedily
   until STOP; the subtask counts when the decoded sequence equals the gold one exactly (classes compared);
   a flat executor (`Policy.forces_prefix`) is first forced on the gold actions and observations before
-  the subtask (a pi_E with a context reads their last ones, `Policy.reads_prefix`);
+  the subtask;
 - plan accuracy: pi_C's greedy plan against the gold sequence (per step, per plan);
 - segmentation: the trained pi_E's DP alignment of each demo's actions to its gold descriptions.
 """
@@ -31,10 +31,9 @@ def offline_subtasks(agent: Agent, demos: Sequence[Demonstration], store: Any) -
             desc = agent.step_description(d, k)
             # flat executors (the baselines) never stop after one subtask: score their first b - a actions
             limit = b - a if agent.policy.flat else None
-            # a flat executor continues the task: the gold prefix (actions and observations) is forced first;
-            # a pi_E with a context reads its last actions
+            # a flat executor continues the task: the gold prefix (actions and observations) is forced first
             state = (agent.policy.start_executor(desc, store.segment(d.episode_id, 0, a), specs[:a])
-                     if agent.policy.reads_prefix else None)
+                     if agent.policy.forces_prefix else None)
             pred = ex.decode_segment(desc, store.segment(d.episode_id, a, b - a), max_steps=limit, state=state)
             results.append((sg.action, subtask_match(pred, specs[a:b])))
     return summarise_by_type(results)

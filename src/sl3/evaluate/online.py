@@ -22,7 +22,6 @@ from sl3.alfred.demos import Demonstration
 from sl3.alfred.records import Trajectory
 from sl3.interface import Observations
 from sl3.evaluate.agent import MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, run_executor
-from sl3.evaluate.history import prefix_of, recorded
 from sl3.evaluate.metrics import summarise_by_type
 from sl3.evaluate.planner_steps import planner_goto
 from sl3.logs import progress
@@ -45,21 +44,15 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
             return alfred_goto_satisfied(env.world, d.trajectory.subgoals, k)
         return subgoal_satisfied(env.world, sg)
 
-    from sl3.sim.actions import executed_spec
-
     results: list[tuple[str, bool]] = []
     skipped = 0
-    env = recorded(env, agent.policy, executed_spec)
     for d in progress(demos, desc="online subtasks", unit="demo"):
         cuts = [0, *d.gold_boundaries]
-        # a flat executor continues the task where the expert stopped: it is forced on the prefix first (a pi_E
-        # with a context reads its last actions)
-        seen = expert_observations(env, d.trajectory) if agent.policy.reads_prefix else None
+        # a flat executor continues the task where the expert stopped: it is forced on the prefix first
+        seen = expert_observations(env, d.trajectory) if agent.policy.forces_prefix else None
         for k, sg in enumerate(d.trajectory.subgoals):
-            prefix = (Observations.stack(seen[:cuts[k]]), d.actions[:cuts[k]]) if seen and cuts[k] else (None, ())
             try:
-                obs, _ = env.reset(options={"trajectory": d.trajectory, "expert_steps": cuts[k]},
-                                   **({"prefix": prefix} if agent.policy.reads_prefix else {}))
+                obs, _ = env.reset(options={"trajectory": d.trajectory, "expert_steps": cuts[k]})
             except UsageError:
                 # the expert's own prefix fails in our simulator (about 1% of trajectories, see
                 # docs/simulator.md): there is no state to hand over, so the subtask is not scored
@@ -78,7 +71,8 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
                 reached["ok"] = reached["ok"] or satisfied(d, k)
                 return reached["ok"]
 
-            state = agent.policy.start_executor(desc, *prefix_of(env))
+            prefix = (Observations.stack(seen[:cuts[k]]), d.actions[:cuts[k]]) if seen and cuts[k] else (None, ())
+            state = agent.policy.start_executor(desc, *prefix)
             first, obs = run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails,
                                       state=state, grounded=agent.grounded)
             if not reached["ok"]:
@@ -117,7 +111,7 @@ def continue_plan(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstration,
         plan.append(nxt)
         rollout, obs = run_executor(agent.executor, env, obs, nxt, max_steps - len(acts), on_step=on_step,
                                     max_fails=None if max_fails is None else max_fails - fails,
-                                    state=agent.policy.start_executor(nxt, *prefix_of(env)), grounded=agent.grounded)
+                                    state=agent.policy.start_executor(nxt), grounded=agent.grounded)
         acts += rollout.actions
         fails += rollout.failed
     return Rollout(acts, fails, rollout.stopped, len(acts))

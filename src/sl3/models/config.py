@@ -96,14 +96,9 @@ class ExecutorConfig:
     max_steps: int = 100
     # pool the observed objects the description names (sl3.models.executor.observation_encoder)
     goal_match: bool = False
-    # the actions (and their observations) before a segment's start that pi_E reads as an unscored prefix
-    # (sl3.models.executor.model, "context"); 0: the paper's pi_E, which reads its segment only
-    context_steps: int = 0
 
     def validate(self) -> None:
         self.backbone.validate()
-        if isinstance(self.context_steps, bool) or not isinstance(self.context_steps, int) or self.context_steps < 0:
-            raise UsageError(f"executor context_steps must be an int >= 0, got {self.context_steps!r}")
         if self.action_mode not in ACTION_MODES:
             raise UsageError(f"executor action_mode {self.action_mode!r}: expected one of {ACTION_MODES}")
         for name in ("obs_dim", "state_dim"):

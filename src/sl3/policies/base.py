@@ -96,12 +96,6 @@ class Policy:
     # ------------------------------------------------------------------ acting
 
     @property
-    def reads_prefix(self) -> bool:
-        """Whether `start_executor` reads what came before the subtask: a flat executor is forced on it
-        (`forces_prefix`), a pi_E with a context (`ExecutorConfig.context_steps`) reads its last actions."""
-        return self.forces_prefix or getattr(getattr(self.executor, "config", None), "context_steps", 0) > 0
-
-    @property
     def has_controller(self) -> bool:
         return "controller" in self.model_names
 
@@ -130,9 +124,5 @@ class Policy:
         `prefix_observations`, at least n rows, row t the observation before a_t), before its first action.
 
         (SL)^3's segments are independent (paper eq. 1): pi_E starts fresh on the subtask's own description
-        and the prefix is not read, unless its executor has a context (`ExecutorConfig.context_steps`): then
-        it reads the prefix's last actions and their observations, unscored (`Executor.start`). Policies
-        with `forces_prefix` override this."""
-        if getattr(getattr(self.executor, "config", None), "context_steps", 0):
-            return self.executor.start(description, prefix_actions, prefix_observations)
+        and the prefix is not read. Policies with `forces_prefix` override this."""
         return self.executor.start(description)

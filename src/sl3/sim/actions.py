@@ -54,18 +54,3 @@ def to_act(action: Any) -> Act:
     if isinstance(action, str):
         return Act(action)
     raise UsageError(f"cannot interpret action {action!r}")
-
-
-def executed_spec(action: Any, info: Mapping[str, Any]) -> ActionSpec:
-    """The class-level ActionSpec of an action `env.step` took (its `info`): the action itself where the
-    caller named it as one (pi_E's), else its name and the classes of the instances the simulator acted on
-    (the expert's and the planner's ids), as the demonstrations write them (`sl3.alfred.language.action_spec`).
-    A refused action that names no instance keeps its name only."""
-    if isinstance(action, ActionSpec):
-        return action
-    from sl3.alfred.language import object_class
-
-    name = str(info.get("action") or to_act(action).action)
-    obj, rec = info.get("object_id"), info.get("receptacle_id")
-    return ActionSpec(name, object_class(obj) if obj else None,
-                      object_class(rec) if rec and name == "PutObject" else None)

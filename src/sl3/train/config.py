@@ -70,9 +70,6 @@ class ModelConfig:
     executor_max_steps: int | None = None  # pi_E's decoding budget; None: the policy's (sl3 100, flat 300)
     # pi_E pools the observed objects the step's description names, by the domain's reading of its words
     goal_match: bool = False
-    # pi_E also reads the actions (and observations) before its segment, this many, unscored (0: the paper's pi_E;
-    # sl3.models.executor.model); a flat policy's executor reads the whole episode already
-    executor_context: int = 0
     # q also reads what the agent sees where the segment ends, in the domain's words (sl3.models.proposal)
     q_view: bool = False
     # which segments q sees the view of (with q_view): "all", or "navigation" (only segments made of the domain's
@@ -234,9 +231,6 @@ def resolve(cfg: TrainConfig) -> TrainConfig:
     cfg.validate()
     pol = policy_class(cfg.algorithm.policy)
     m, o, d = cfg.model, cfg.optim, cfg.data
-    if m.executor_context and pol.flat:
-        raise UsageError(f"--model.executor_context={m.executor_context}: a context is for a step's executor; the "
-                         f"{cfg.algorithm.policy} policy's executor already reads the whole episode")
     pretrained_kind = m.backbone != "tiny"
     if m.n_heads is None:
         m.n_heads = 4 if m.d_model % 4 == 0 else 1
@@ -316,7 +310,6 @@ RULES: tuple[Rule, ...] = (
     Rule("model.max_segment_len", "int", 1),
     Rule("model.max_description_len", "int", 1, optional=True),
     Rule("model.executor_max_steps", "int", 1, optional=True),
-    Rule("model.executor_context", "int", 0),
     Rule("optim.lr", "float", 0.0, optional=True, low_open=True),
     Rule("optim.tiny_lr", "float", 0.0, low_open=True),
     Rule("optim.pretrained_lr", "float", 0.0, low_open=True),

@@ -48,8 +48,6 @@ class SegmentExample:
     actions: tuple[ActionSpec, ...]
     episode_id: str  # where its observations are (Demonstration.episode_id)
     start: int  # index of the segment's first action in the episode
-    # the actions before it that pi_E reads unscored (ExecutorConfig.context_steps; empty: the paper's pi_E)
-    context: tuple[ActionSpec, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -72,15 +70,11 @@ class ProposalExample:
     view: str | None = None
 
 
-def segment_examples(d: Demonstration, s: Segmentation, context_steps: int = 0) -> list[SegmentExample]:
-    """pi_E's examples of a labelled segmentation; each with the `context_steps` actions before it (fewer at the
-    demonstration's start) when pi_E reads a context."""
+def segment_examples(d: Demonstration, s: Segmentation) -> list[SegmentExample]:
     if s.labels is None:
         raise ValueError(f"{d.demo_id}: segmentation has no labels")
     specs = d.actions
-    c = context_steps
-    return [SegmentExample(lab, specs[a:b], d.episode_id, a, specs[max(0, a - c):a] if c else ())
-            for (a, b), lab in zip(s.segments(), s.labels)]
+    return [SegmentExample(lab, specs[a:b], d.episode_id, a) for (a, b), lab in zip(s.segments(), s.labels)]
 
 
 def plan_example(d: Demonstration, s: Segmentation) -> PlanExample:
@@ -181,13 +175,7 @@ def executor_ll(store: ObservationSource) -> Objective:
     """pi_E's eq. 1 over segment examples whose observations `store` holds."""
 
     def ll(model: Any, batch: Sequence[SegmentExample]) -> torch.Tensor:
-        if not any(b.context for b in batch):
-            return model.log_likelihood([b.description for b in batch], [list(b.actions) for b in batch],
-                                        [store.segment(b.episode_id, b.start, len(b.actions)) for b in batch])
-        # the observations from the context's first step (the model's layout with a context)
-        return model.log_likelihood(
-            [b.description for b in batch], [list(b.actions) for b in batch],
-            [store.segment(b.episode_id, b.start - len(b.context), len(b.context) + len(b.actions)) for b in batch],
-            [list(b.context) for b in batch])
+        return model.log_likelihood([b.description for b in batch], [list(b.actions) for b in batch],
+                                    [store.segment(b.episode_id, b.start, len(b.actions)) for b in batch])
 
-    return Objective(ll, lambda b: len(b.context) + len(b.actions))
+    return Objective(ll, lambda b: len(b.actions))

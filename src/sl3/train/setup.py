@@ -140,7 +140,7 @@ def build_policy(data: RunData, policy_cls: type[Policy]) -> Policy:
         ecfg = ExecutorConfig(backbone=bb, action_mode=m.action_mode, obs_dim=spec.obs_dim,
                               state_dim=spec.state_dim, max_segment_len=m.max_segment_len,
                               max_description_len=m.max_description_len, max_steps=m.executor_max_steps,
-                              goal_match=m.goal_match, context_steps=m.executor_context)
+                              goal_match=m.goal_match)
         texts = policy_cls().executor_texts(demos, data.annotated_ids)
         models["executor"] = Executor(ecfg, texts=texts if texts is not None else descs, specs=specs,
                                       language=language)

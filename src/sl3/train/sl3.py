@@ -581,7 +581,7 @@ class SL3Trainer:
             if s is None or s.labels is None:
                 continue
             plans.append(plan_example(x, s))
-            segs.extend(segment_examples(x, s, self.policy.executor.config.context_steps))
+            segs.extend(segment_examples(x, s))
             props.extend(proposal_examples(x, s, views))
         return plans, segs, props
 

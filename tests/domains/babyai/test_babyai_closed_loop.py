@@ -43,7 +43,6 @@ class _ScriptedExecutor:
 class _ScriptedPolicy:
     flat = False
     forces_prefix = False
-    reads_prefix = False
     segments = True
     name = "scripted"
 

@@ -132,31 +132,9 @@ class Decoding(ExecutorModel):
     # ------------------------------------------------------------------ online rollouts
 
     @torch.no_grad()
-    def start(self, description: str, context_actions: Sequence[ActionSpec] = (),
-              context_observations: Any = None) -> ExecutorState:
-        """Begin a rollout of one subtask description.
-
-        With a context (``config.context_steps`` C > 0): the last C of ``context_actions`` (what the agent did
-        before this step) and their observations (``context_observations``, at least as many rows, row t the
-        observation before action t) are fed first, unscored, as in training (model.py's layout); without
-        one they are ignored, as the paper's pi_E reads its segment only."""
-        state = ExecutorState(self.encode_descriptions([description]), None, self.codec.bos_id, 0)
-        c = self.config.context_steps
-        acts = list(context_actions)[-c:] if c else []
-        if not acts:
-            return state
-        if context_observations is None:
-            raise ValueError(f"{len(acts)} context actions but no context observations")
-        obs = Observations.coerce(context_observations)
-        if len(obs) < len(context_actions):
-            raise ValueError(f"{len(context_actions)} context actions but {len(obs)} context observations")
-        rows = range(len(context_actions) - len(acts), len(context_actions))
-        for t, a in zip(rows, acts):
-            _, state = self.force(state, obs.obs_feats[t], obs.obs_mask[t], obs.state_feats[t], a)
-        # the context's last token, then the segment's <bos> (model.py's layout)
-        ids = torch.tensor([[state.next_input]], dtype=torch.long, device=self.device)
-        _, cache = self._advance(state.memory, state.cache, ids, None)
-        return ExecutorState(state.memory, cache, self.codec.bos_id, 0)
+    def start(self, description: str) -> ExecutorState:
+        """Begin a rollout of one subtask description."""
+        return ExecutorState(self.encode_descriptions([description]), None, self.codec.bos_id, 0)
 
     @torch.no_grad()
     def step(

@@ -9,14 +9,6 @@ Decoder layout of a segment a_1..a_l (one row; o_t = embedding of the observatio
     input : <bos>+o_1  a_1 tokens ... (last token of a_1)+o_2 ... (last token of a_l)+o_{l+1}
     target: a_1 tokens          a_2 tokens ...                          STOP
 A segment of l actions uses l + 1 observations; when only l are given the last one is reused for STOP.
-
-With a context (``ExecutorConfig.context_steps`` = C > 0, sl3's extension), the c <= C actions c_1..c_c
-before the segment's start (and p_t, the observation before c_t) come first, read but not scored:
-    input : <bos>+p_1  c_1 tokens ... c_c tokens  <bos>+o_1  a_1 tokens ...
-    target: (masked: c + ... positions)           a_1 tokens ...  STOP
-The second <bos> marks where the segment starts. The context depends on the segment's start only, so the
-segmentation DP stays exact (every segment starting at k reads the same context, scoring.py); a rollout
-feeds the agent's own last c actions (decoding.py, `start`).
 """
 
 from __future__ import annotations
@@ -198,71 +190,49 @@ class ExecutorModel(Saveable):
     # ------------------------------------------------------------------ teacher forcing
 
     def window_rows(
-        self, windows: Sequence[Sequence[StepTokens]], contexts: Sequence[Sequence[StepTokens]] | None = None
-    ) -> tuple[list[list[int]], list[list[int]], list[list[int]], list[list[int]]]:
-        """Decoder inputs, targets (the pad id where not scored), segment step-start positions and context
-        step-start positions of each window of action steps (the layouts of the module docstring).
-
-        starts[b] has len(windows[b]) + 1 entries, the last being STOP's position; context_starts[b] one per
-        step of contexts[b] (empty without a context). Positions index the decoder's rows."""
-        inputs, targets, starts, context_starts = [], [], [], []
-        for b, steps in enumerate(windows):
-            ctx = contexts[b] if contexts is not None else ()
-            inp: list[int] = []
-            cst: list[int] = []
-            if ctx:
-                inp.append(self.codec.bos_id)
-                for toks in ctx:
-                    cst.append(len(inp) - 1)
-                    inp.extend(toks)
-            offset = len(inp)  # the segment's <bos>
+        self, windows: Sequence[Sequence[StepTokens]]
+    ) -> tuple[list[list[int]], list[list[int]], list[list[int]]]:
+        """Decoder inputs, targets and step-start positions of each window of action steps (the layout of
+        the module docstring); starts[b] has len(windows[b]) + 1 entries, the last being STOP's position."""
+        inputs, targets, starts = [], [], []
+        for steps in windows:
             flat: list[int] = []
             st = []
             for toks in steps:
-                st.append(offset + len(flat))
+                st.append(len(flat))
                 flat.extend(toks)
-            st.append(offset + len(flat))
-            inputs.append(inp + [self.codec.bos_id] + flat)
-            targets.append([self.codec.pad_id] * offset + flat + [self.codec.stop_id])
+            st.append(len(flat))
+            inputs.append([self.codec.bos_id] + flat)
+            targets.append(flat + [self.codec.stop_id])
             starts.append(st)
-            context_starts.append(cst)
-        return inputs, targets, starts, context_starts
+        return inputs, targets, starts
 
     def decode_windows(
         self,
         memory: Memory,
         windows: Sequence[Sequence[StepTokens]],
         obs_embeds: Sequence[Tensor],
-        contexts: Sequence[Sequence[StepTokens]] | None = None,
-        context_embeds: Sequence[Tensor] | None = None,
     ) -> tuple[Tensor, Tensor, Tensor, list[list[int]]]:
         """One teacher-forced decoder pass over windows of action steps.
 
         ``memory``: one row per window; ``obs_embeds[b]``: (len(windows[b]) + 1, d_model), added at the
-        window's step starts; ``contexts[b]`` / ``context_embeds[b]`` (len(contexts[b]), d_model): the
-        unscored context before window b and its observations' embeddings. Returns float32 logits (B, T, V),
-        targets (B, T), target mask (B, T) (False at padding and context) and the segment step-start
-        positions of `window_rows`.
+        window's step starts. Returns float32 logits (B, T, V), targets (B, T), target mask (B, T) and the
+        step-start positions of `window_rows`.
         """
-        inputs, targets, starts, cstarts = self.window_rows(windows, contexts)
+        inputs, targets, starts = self.window_rows(windows)
         inp, mask = pad_batch(inputs, self.codec.pad_id, self.device)
         tgt, _ = pad_batch(targets, self.codec.pad_id, self.device)
-        mask = mask & (tgt != self.codec.pad_id)
         x = self.embed_inputs(inp)
-        # context rows first, then the segment's, in the order of `pos`
-        embeds = [torch.cat([ce, e], 0) if c else e for c, e, ce in
-                  zip(cstarts, obs_embeds, context_embeds if context_embeds is not None else obs_embeds)]
-        rows = torch.cat([torch.full((len(s) + len(c),), b, dtype=torch.long)
-                          for b, (s, c) in enumerate(zip(starts, cstarts))])
-        pos = torch.cat([torch.as_tensor(c + s, dtype=torch.long) for s, c in zip(starts, cstarts)])
-        obs = torch.cat(embeds, dim=0).to(x.dtype)
+        rows = torch.cat([torch.full((len(s),), b, dtype=torch.long) for b, s in enumerate(starts)])
+        pos = torch.cat([torch.as_tensor(s, dtype=torch.long) for s in starts])
+        obs = torch.cat(list(obs_embeds), dim=0).to(x.dtype)
         x = x.index_put((rows.to(self.device), pos.to(self.device)), obs, accumulate=True)
         hidden, _ = self.backbone.decode(memory, inputs_embeds=x)
         return self.logits(hidden).float(), tgt, mask, starts
 
     def _segments_obs(self, observations: Sequence[Any], lengths: Sequence[int], memory: Memory) -> list[Tensor]:
-        """Embeddings of the first lengths[b] + 1 steps of each observation sequence (the last row reused if
-        missing), computed in one batched call; ``memory``: one row per sequence (its description's)."""
+        """Embeddings of the lengths[b] + 1 steps of each segment (the last observation reused if missing),
+        computed in one batched call; ``memory``: one row per segment (its description's)."""
         parts = [Observations.coerce(o).select(torch.arange(n + 1)) for o, n in zip(observations, lengths, strict=True)]
         joined = Observations.concat(parts)
         queries = self.goal_queries(memory)
@@ -275,32 +245,24 @@ class ExecutorModel(Saveable):
         descriptions: Sequence[str],
         actions: Sequence[Sequence[ActionSpec]],
         observations: Sequence[Any],
-        contexts: Sequence[Sequence[ActionSpec]] | None = None,
     ) -> tuple[Tensor, Tensor]:
         """Teacher-forced log-probabilities of every target token (actions' tokens then STOP) -> (B, T) and
-        the mask (B, T). ``contexts[b]``: the c_b actions read before segment b (module docstring); then
-        ``observations[b]`` starts at the context's first step (c_b + l_b + 1 rows, the last reused if
-        missing)."""
+        the mask (B, T)."""
         if not (len(descriptions) == len(actions) == len(observations)):
             raise ValueError("descriptions, actions and observations differ in length")
-        if contexts is not None and len(contexts) != len(actions):
-            raise ValueError(f"{len(contexts)} contexts for {len(actions)} segments")
         memory = self.encode_descriptions(descriptions)
         windows = [[self.codec.step_tokens(a) for a in seg] for seg in actions]
-        ctx = [list(c) for c in contexts] if contexts is not None else [[] for _ in actions]
-        obs_e = self._segments_obs(observations, [len(c) + len(seg) for c, seg in zip(ctx, actions)], memory)
-        logits, tgt, mask, _ = self.decode_windows(
-            memory, windows, [e[len(c):] for e, c in zip(obs_e, ctx)],
-            [[self.codec.step_tokens(a) for a in c] for c in ctx], [e[:len(c)] for e, c in zip(obs_e, ctx)])
+        obs_e = self._segments_obs(observations, [len(seg) for seg in actions], memory)
+        logits, tgt, mask, _ = self.decode_windows(memory, windows, obs_e)
         lp = torch.log_softmax(logits, dim=-1).gather(-1, tgt[..., None]).squeeze(-1)
         return lp.masked_fill(~mask, 0.0), mask
 
-    def log_likelihood(self, descriptions, actions, observations, contexts=None) -> Tensor:
-        """log pi_E(a_1..a_l, STOP | tau, o[, context]) per segment (paper eq. 1) -> (B,)."""
-        lp, _ = self.token_log_probs(descriptions, actions, observations, contexts)
+    def log_likelihood(self, descriptions, actions, observations) -> Tensor:
+        """log pi_E(a_1..a_l, STOP | tau, o) per segment (paper eq. 1) -> (B,)."""
+        lp, _ = self.token_log_probs(descriptions, actions, observations)
         return lp.sum(-1)
 
-    def loss(self, descriptions, actions, observations, contexts=None) -> Tensor:
+    def loss(self, descriptions, actions, observations) -> Tensor:
         """Mean NLL per target token (action tokens and STOP) over the batch (scalar)."""
-        lp, mask = self.token_log_probs(descriptions, actions, observations, contexts)
+        lp, mask = self.token_log_probs(descriptions, actions, observations)
         return -lp.sum() / mask.sum().clamp(min=1)

@@ -12,9 +12,6 @@ fit: segment j (0-based) can start at k only if the j segments before it fit in 
 and the m - j from it in the other n - k (m - j <= n - k <= (m - j)L), and it is at most
 n - k - (m - j - 1) actions long. The decoder is causal, so a shorter window leaves the scores it does
 compute unchanged; the skipped entries stay -inf, where the DP could never read them.
-
-With a context (``context_steps`` C > 0) the window of start k is preceded by actions max(0, k - C)..k - 1,
-unscored (model.py): it depends on k alone, so S stays a function of (k, l, j) and the DP exact.
 """
 
 from __future__ import annotations
@@ -109,9 +106,7 @@ class SegmentScoring(ExecutorModel):
         else:
             win = {(k, j): min(big_l, n - k) for k in range(n) for j in range(m)}
         jobs = list(win)
-        ctx = self.config.context_steps
-        lens = {job: sum(len(t) for t in toks[max(0, job[0] - ctx) : job[0] + w]) + 1 + (ctx > 0 and job[0] > 0)
-                for job, w in win.items()}
+        lens = {job: sum(len(t) for t in toks[job[0] : job[0] + w]) + 1 for job, w in win.items()}
         for chunk in plan_chunks(jobs, lens, max_tokens):
             self._score_chunk(chunk, memory, toks, obs_all, win, out)
         return out
@@ -134,10 +129,7 @@ class SegmentScoring(ExecutorModel):
         js = torch.tensor([j for _, j in chunk], dtype=torch.long, device=self.device)
         windows = [toks[k : k + win[job]] for job, k in zip(chunk, ks)]
         obs_e = [obs_all[j, k : k + win[job] + 1] for job, k, j in zip(chunk, ks, js.tolist())]
-        c = self.config.context_steps
-        contexts = [toks[max(0, k - c) : k] for k in ks]
-        context_e = [obs_all[j, max(0, k - c) : k] for k, j in zip(ks, js.tolist())]
-        logits, tgt, mask, starts = self.decode_windows(memory.index_select(js), windows, obs_e, contexts, context_e)
+        logits, tgt, mask, starts = self.decode_windows(memory.index_select(js), windows, obs_e)
         lse = torch.logsumexp(logits, dim=-1)
         tgt_lp = (logits.gather(-1, tgt[..., None]).squeeze(-1) - lse).masked_fill(~mask, 0.0)
         stop_lp = logits[..., self.codec.stop_id] - lse
