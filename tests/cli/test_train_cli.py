@@ -42,7 +42,7 @@ ON = {"algorithm.relabel_with_plans": True, "algorithm.nav_recovery": 2, "algori
       "model.goal_attention": True, "model.drop_features": "free_space,far_objects",
       "algorithm.hmm": "kind3", "algorithm.segment_count": "model_dp", "algorithm.boundary_observations": True,
       "model.executor_goal": True, "optim.refit_epochs": 1, "algorithm.first_segmentation": "marginal",
-      "optim.marginal_epochs": 3}
+      "optim.marginal_epochs": 3, "model.executor_context": 8}
 
 
 def test_every_retired_switch_is_covered() -> None:

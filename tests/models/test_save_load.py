@@ -72,8 +72,8 @@ def test_round_trip(model, kind, t5_dir, tmp_path):
 
 
 def test_a_config_saved_with_the_retired_switches_off_loads_and_one_with_them_on_names_them(tmp_path):
-    """Models saved before the observation ablation and the goal attention were removed carry their fields
-    at the off value: they load as they were; a model trained with one on is refused, naming the field."""
+    """Models saved before the observation ablation, the goal attention and the context were removed carry
+    their fields at the off value: they load as they were; a model trained with one on is refused, naming the field."""
     import json
 
     from sl3.errors import DataError
@@ -83,7 +83,7 @@ def test_a_config_saved_with_the_retired_switches_off_loads_and_one_with_them_on
     path = tmp_path / "m" / "config.json"
     meta = json.loads(path.read_text())
     meta["config"].update(zero_object_columns=[], zero_state_columns=[], drop_rows_where=None, ablated=[],
-                          goal_attention=False)
+                          goal_attention=False, context_steps=0)
     path.write_text(json.dumps(meta))
     loaded = Executor.from_pretrained(tmp_path / "m", language=LANG)
     assert loaded.config == m.config
@@ -92,4 +92,8 @@ def test_a_config_saved_with_the_retired_switches_off_loads_and_one_with_them_on
     meta["config"]["goal_attention"] = True
     path.write_text(json.dumps(meta))
     with pytest.raises(DataError, match="goal_attention is set, a retired switch"):
+        Executor.from_pretrained(tmp_path / "m", language=LANG)
+    meta["config"].update(goal_attention=False, context_steps=8)  # pi_E's context (retired after e4681e3)
+    path.write_text(json.dumps(meta))
+    with pytest.raises(DataError, match="context_steps is set, a retired switch"):
         Executor.from_pretrained(tmp_path / "m", language=LANG)

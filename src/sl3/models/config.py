@@ -108,12 +108,12 @@ class ExecutorConfig:
 
 
 # Fields of switches that were measured, found neutral or harmful and removed (the observation ablation
-# `model.drop_features`, the goal attention `model.goal_attention`), each with the value every model saved
-# while the switch was off holds: such a config.json still loads (the key is dropped); a model trained with
-# the switch on cannot be rebuilt by this sl3, and says so.
+# `model.drop_features`, the goal attention `model.goal_attention`, the context `model.executor_context`), each
+# with the value every model saved while the switch was off holds: such a config.json still loads (the key is
+# dropped); a model trained with the switch on cannot be rebuilt by this sl3, and says so.
 RETIRED_FIELDS: dict[str, dict[str, Any]] = {
     "ExecutorConfig": {"zero_object_columns": [], "zero_state_columns": [], "drop_rows_where": None,
-                       "ablated": [], "goal_attention": False},
+                       "ablated": [], "goal_attention": False, "context_steps": 0},
 }
 
 

@@ -429,11 +429,12 @@ RETIRED: dict[str, Any] = {
     "optim.refit_epochs": None,
     "algorithm.first_segmentation": "hmm",
     "optim.marginal_epochs": 10,
+    "model.executor_context": 0,
 }
 # the last commit of a switch retired after RETIRED_AT (docs/experiments/: each one's finding)
 RETIRED_IN: dict[str, str] = {"algorithm.boundary_observations": "eb68cee", "model.executor_goal": "fc0f5f9",
                               "optim.refit_epochs": "2d8b673", "algorithm.first_segmentation": "9a4ac24",
-                              "optim.marginal_epochs": "9a4ac24"}
+                              "optim.marginal_epochs": "9a4ac24", "model.executor_context": "e4681e3"}
 # values of kept fields that were retired
 RETIRED_VALUES: dict[str, tuple[Any, ...]] = {"algorithm.hmm": ("kind3",), "algorithm.segment_count": ("model_dp",)}
 
