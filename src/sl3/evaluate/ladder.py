@@ -92,7 +92,6 @@ class _Run:
         self.ep = Episode(traj.task_id, traj.task_type, False)
         self.cursor = 0  # gold subgoals matched so far
         self.pending: str | None = None
-        self.expert_poses: list[Any] | None = None
         # the expert's segment poses by task id, shared by the rungs of one ladder (one replay per episode)
         self.poses = {} if poses is None else poses
         # (step, description, how pi_E's navigation ended or None) of a navigation step not judged yet
@@ -262,9 +261,9 @@ class _Run:
         """Navigation actions to the pose the expert's segment j ended at (shortest path on the map)."""
         from sl3.sim.planner import bfs, successors
 
-        assert self.expert_poses is not None, "computed before the episode starts (run)"
+        assert self.traj.task_id in self.poses, "computed before the episode starts (run)"
         world = self.env.world
-        want = self.expert_poses[j]
+        want = self.poses[self.traj.task_id][j]
         nav = world.scene.navigable
         return bfs(world.pose, lambda p: successors(p, nav), lambda p: p == want)  # type: ignore[arg-type]
 
@@ -279,7 +278,6 @@ class _Run:
             if self.traj.task_id not in self.poses:
                 self.poses[self.traj.task_id] = expert_segment_poses(self.env, self.traj)
                 self.env.reset(options={"trajectory": self.traj})
-            self.expert_poses = self.poses[self.traj.task_id]
         done = False
         for _ in range(MAX_PLAN_LEN):
             desc = self.next_step()
