@@ -56,6 +56,24 @@ def test_evaluate_limit(tiny_run: Path, limit: str) -> None:
     _fails(["evaluate", "--run", str(tiny_run), f"--limit={limit}"], "--limit")
 
 
+@pytest.mark.parametrize("threads", ["0", "-2", "x", "1.5"])
+def test_evaluate_threads(tiny_run: Path, threads: str) -> None:
+    _fails(["evaluate", "--run", str(tiny_run), f"--num_threads={threads}"], "--num_threads")
+
+
+def test_evaluate_runs_on_the_threads_asked_for(tiny_run: Path) -> None:
+    import torch
+
+    before = torch.get_num_threads()
+    try:
+        rc, out, err = run_cli(["evaluate", "--run", str(tiny_run), "--sections", "plan", "--limit", "1",
+                                "--num_threads", "1", "--json"])
+        assert rc == 0, err
+        assert torch.get_num_threads() == 1 and "plan" in json.loads(out)
+    finally:
+        torch.set_num_threads(before)
+
+
 @pytest.mark.parametrize("device", ["tpu9", "cuda:99", "", "gpu"])
 def test_train_device(tmp_path: Path, device: str) -> None:
     import torch

@@ -35,6 +35,9 @@ def register(sub: Any) -> None:
                     help="online, let pi_E take its raw argmax action, even on objects out of view (the ablation of "
                          "sl3.sim.grounding; default: only actions on what it can point at)")
     ev.add_argument("--device", default="cpu", type=device, help="where the models run: cpu | cuda | cuda:N (default: cpu)")
+    ev.add_argument("--num_threads", "--num-threads", type=positive_int, default=None, metavar="N",
+                    help="torch's CPU threads (default: torch's own, one a core). An evaluation runs one step of "
+                         "one episode at a time, ops too small to share: beside other work, 1 was 3.9x faster")
     ev.add_argument("--out", metavar="PATH", type=out_file, help="also write the JSON result here (a file)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_evaluate)
@@ -149,6 +152,11 @@ def _preset_names() -> tuple[str, ...]:
 def _evaluate(args: argparse.Namespace) -> int:
     from sl3.cli import emit
     from sl3.evaluate.runner import check_run_dir
+
+    if args.num_threads:
+        import torch
+
+        torch.set_num_threads(args.num_threads)
 
     if args.ood:
         from sl3.evaluate.ood import ood_report, render_ood

@@ -153,7 +153,8 @@ class Decoding(ExecutorModel):
         ``greedy=False`` samples each token instead. ``allowed``: the actions the agent can take from here
         (e.g. only objects in view, as ALFRED's pointing interface; the domain's filter): in compact mode
         the others are never chosen, STOP included when ``allowed(None)`` is False; text mode decodes
-        without it. The returned state
+        without it. A filter with a ``mask(specs)`` method (a bool array equal to ``[allowed(s) for s in
+        specs]``) is asked once per step for the whole vocabulary. The returned state
         replaces ``state``.
         """
         prev = torch.tensor([state.next_input], dtype=torch.long, device=self.device)
@@ -169,8 +170,12 @@ class Decoding(ExecutorModel):
         if allowed is None or vocab is None:
             return None
         banned = torch.zeros(self.codec.size, dtype=torch.bool)
-        for i, spec in enumerate(vocab.specs):
-            banned[i + vocab.N_SPECIAL] = not allowed(spec)
+        span = slice(vocab.N_SPECIAL, vocab.N_SPECIAL + len(vocab.specs))
+        mask = getattr(allowed, "mask", None)  # a filter's answer for a whole vocabulary (`sl3.sim.grounding`)
+        if callable(mask):
+            banned[span] = ~torch.as_tensor(mask(vocab.specs), dtype=torch.bool)
+        else:
+            banned[span] = torch.tensor([not allowed(spec) for spec in vocab.specs], dtype=torch.bool)
         banned[vocab.STOP] = not allowed(None)  # asked about STOP as None
         return banned
 
