@@ -281,3 +281,53 @@ def test_torchrun_two_processes_match_one(tmp_path: Path, obs_cache: Path, data_
         pa, pb = params(single, name), params(ddp, name)
         for k in pa:
             assert torch.allclose(pa[k], pb[k], atol=2e-2), f"{name}.{k}"
+
+
+def test_a_run_with_nothing_to_label_trains_no_q_and_the_same_pi_c_and_pi_e(tmp_path: Path, obs_cache: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every demonstration annotated: q would label nothing, so it is neither initialised nor refit, and no q
+    is saved; pi_C and pi_E are bitwise those of the same run with q trained (each phase reseeds every RNG
+    and q is fit after them), every segment keeps its human description, and the run loads and segments."""
+    from sl3.train.sl3 import SL3Trainer
+
+    cfg = preset_config("micro", {**ONE_EPOCH, "algorithm.iterations": 2, "data.fraction": 1.0})
+    lean = train(cfg, tmp_path / "lean", obs_cache=obs_cache)
+    assert not (lean / "models" / "proposal").exists()
+    skipped = [(r["phase"], r["reason"]) for r in read_metrics(lean) if r.get("model") == "q" and r.get("event") == "skipped"]
+    assert [p for p, _ in skipped] == ["init_q", "it1.update", "it2.update"]
+    assert not any(r.get("model") == "q" and "epoch" in r for r in read_metrics(lean))
+    manifest = json.loads((lean / "manifest.json").read_text())
+    for s in read_segmentations(lean / "segmentations" / "it2.jsonl"):
+        assert s.labels is not None and len(s.labels) == s.num_segments
+    assert not manifest["unannotated"]
+
+    # the same run, q trained as before this rule: init_q and the updates see something to label
+    init_q, update = SL3Trainer.init_q, SL3Trainer.update
+
+    def with_q(step):  # noqa: ANN001, ANN202
+        def run(self, phase):  # noqa: ANN001, ANN202
+            self.__dict__["to_label"] = [None]  # the cached property's slot
+            try:
+                return step(self, phase)
+            finally:
+                self.__dict__["to_label"] = []
+        return run
+
+    monkeypatch.setattr(SL3Trainer, "init_q", with_q(init_q))
+    monkeypatch.setattr(SL3Trainer, "update", with_q(update))
+    full = train(cfg, tmp_path / "full", obs_cache=obs_cache)
+    assert (full / "models" / "proposal").exists()
+    for name in ("controller", "executor"):
+        a, b = params(lean, name), params(full, name)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+
+    from sl3.evaluate.segmenting import load_segmenter
+    from sl3.interface.registry import make
+
+    cfgj = json.loads((lean / "config.json").read_text())
+    assert cfgj["data"]["fraction"] == 1.0
+    demos = [d for d in make("alfred", data_dir=cfg.data.dir).demonstrations("train")
+             if d.demo_id in set(manifest["dev"])][:2]
+    bare = [d.__class__(**{**d.__dict__, "descriptions": ()}) for d in demos]
+    segs = load_segmenter(lean, data=cfg.data.dir)(bare)
+    assert all(s.labels is not None for s in segs)  # a run without q keeps pi_C's steps

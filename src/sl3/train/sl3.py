@@ -346,7 +346,15 @@ class SL3Trainer:
         return self.log_segmentation(phase)
 
     def init_q(self, phase: str) -> str:
-        """q's initialisation on the annotated demos' segments and descriptions (Algorithm 1, "Initialization")."""
+        """q's initialisation on the annotated demos' segments and descriptions (Algorithm 1, "Initialization").
+        A run with nothing to label (every demonstration annotated, or no_latent) has no use for q: it is
+        dropped untrained, and the run saves none (`sl3 segment` then keeps pi_C's steps as labels)."""
+        if not self.to_label:
+            self.policy.proposal = None
+            reason = "no_latent: q labels nothing" if self.cfg.algorithm.no_latent else \
+                "every demonstration is annotated: q labels nothing"
+            self.log.log(phase=phase, model="q", event="skipped", reason=reason)
+            return f"q not trained ({reason})"
         d = self.data
         train = [x for x in d.train_demos if x.demo_id in d.annotated_ids]
         dev = [x for x in d.dev_demos if x.demo_id in d.annotated_ids]
@@ -507,21 +515,23 @@ class SL3Trainer:
 
     def label(self, phase: str) -> str:
         """q's argmax description for every segment of the unannotated demos (§3 "Labeling")."""
-        q = self.policy.proposal
-        assert q is not None
-        q.eval()
         d = self.data
-        targets = [x for x in d.all_demos if x.demo_id not in d.annotated_ids and not self.cfg.algorithm.no_latent]
-        mine = shard(targets, self.world)
-        items, where = segment_items(mine, self.segs, self.q_views)
-        parts = [LABEL_WORK, *(item_key(it) for it in items)]
-        with autocast(self.cfg.optim.precision, self.cfg.device), \
-                self.progress_record(phase, "labels", parts) as prog:
-            texts = label_segments(q, items, LABEL_BATCH, desc=f"{phase} q", show=self.world.is_main,
-                                   progress_record=prog)
-        out = [relabel(self.segs[x.demo_id], lab) for x, lab in zip(mine, per_demo(mine, self.segs, where, texts))]
-        merged = unshard(out, len(targets), self.world)
-        self.segs.update({s.demo_id: s for s in merged})
+        targets = self.to_label
+        items: list[Item] = []
+        if targets:
+            q = self.policy.proposal
+            assert q is not None
+            q.eval()
+            mine = shard(targets, self.world)
+            items, where = segment_items(mine, self.segs, self.q_views)
+            parts = [LABEL_WORK, *(item_key(it) for it in items)]
+            with autocast(self.cfg.optim.precision, self.cfg.device), \
+                    self.progress_record(phase, "labels", parts) as prog:
+                texts = label_segments(q, items, LABEL_BATCH, desc=f"{phase} q", show=self.world.is_main,
+                                       progress_record=prog)
+            out = [relabel(self.segs[x.demo_id], lab) for x, lab in zip(mine, per_demo(mine, self.segs, where, texts))]
+            merged = unshard(out, len(targets), self.world)
+            self.segs.update({s.demo_id: s for s in merged})
         for x in d.all_demos:  # annotated demos keep their given descriptions
             if x.demo_id in d.annotated_ids:
                 self.segs[x.demo_id] = relabel(self.segs[x.demo_id], x.descriptions)
@@ -529,6 +539,13 @@ class SL3Trainer:
         text = f"q labelled {len(items)} segments of {len(targets)} demos"
         quality = self.log_label_quality(phase)
         return text if quality is None else f"{text}; vs the held-back descriptions: {quality}"
+
+    @cached_property
+    def to_label(self) -> list[Demonstration]:
+        """The demonstrations q labels: the unannotated ones, train and dev (none under no_latent)."""
+        if self.cfg.algorithm.no_latent:
+            return []
+        return [x for x in self.data.all_demos if x.demo_id not in self.data.annotated_ids]
 
     def log_label_quality(self, phase: str) -> str | None:
         """q's labels of the unannotated train demos against their held-back human descriptions."""
@@ -560,6 +577,9 @@ class SL3Trainer:
                     phase, ck),
                 fit(self.policy.executor, executor_ll(d.store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
                     self.log, self.world, phase, ck)]
+        if self.policy.proposal is None or not self.to_label:
+            self.log.log(phase=phase, model="q", event="skipped", reason="q labels nothing in this run")
+            return fits_summary(fits) + "; no q (it labels nothing in this run)"
         if phase == f"it{self.cfg.algorithm.iterations}.update" and not self.cfg.algorithm.final_q_update:
             self.log.log(phase=phase, model="q", event="skipped", reason="final_q_update is off")
             return fits_summary(fits) + "; q not refit (final_q_update is off)"
