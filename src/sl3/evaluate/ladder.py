@@ -24,6 +24,8 @@ Failure reasons (the first failing step of a failed episode):
 
 from __future__ import annotations
 
+import os
+
 import statistics
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Sequence
@@ -77,6 +79,9 @@ class Episode:
     expert_steps: int = 0  # the expert's path length: the trajectory's low-level actions
     plan: list[str] = field(default_factory=list)
     failure: dict[str, Any] | None = None  # {"step", "description", "reason", "detail"} of the first failing step
+
+
+NAV_RETRIES = int(os.environ.get("SL3_NAV_RETRIES", "0"))  # WIP probe: how many times a failed navigation step is tried again
 
 
 class _Run:
@@ -187,6 +192,12 @@ class _Run:
                     seen["target"] = seen["target"] or reached(self.env.world, self.subgoals, j)
 
             stopped, _ = self._executor(desc, watch)
+            # re-planning after a failed step (issue 33): pi_E stopped where the plan's next step cannot be
+            # done (none of the objects it names in view), so the step is tried again from here, a fresh rollout
+            for _ in range(NAV_RETRIES):
+                if not stopped or self.limits_hit() or self.next_step_possible():
+                    break
+                stopped, _ = self._executor(desc, watch)
             out_of_fails = self.max_fails is not None and self.ep.failed_actions >= self.max_fails
             how = {"ended": "STOP" if stopped else "refused-action limit" if out_of_fails else "step limit",
                    "actions": seen["actions"], "passed_target": seen["target"]}
@@ -200,6 +211,23 @@ class _Run:
                 # the place the gold step goes to (a counter top, say) in view: stopped at the wrong one of it
                 how["place_in_view"] = class_in_view(self.env.world, subgoal_classes(self.subgoals[j])[0])
             self.nav_miss = (len(self.ep.plan) - 1, desc, how)
+
+    def next_step_possible(self) -> bool:
+        """Whether an object the plan's next step names is in view (True when there is no next step or it names
+        none); the next step is asked for once and kept (`pending`), as the planner rung does."""
+        from sl3.alfred.skills import mentioned_objects
+
+        if self.rung.controller == "gold":
+            k = len(self.ep.plan)
+            nxt = self.gold_plan[k] if k < len(self.gold_plan) else None
+        else:
+            if self.pending is None:
+                self.pending = self.agent.policy.next_description(self.goal, self.ep.plan)
+            nxt = self.pending
+        if not nxt or is_navigation_description(nxt):
+            return True
+        named = mentioned_objects(nxt)
+        return not named or any(class_in_view(self.env.world, c) for c in named)
 
     def interact(self, desc: str, j: int | None) -> None:
         from sl3.sim.tasks import subgoal_satisfied
