@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sl3.cli.common import add_data_arg, device, nonempty_text, out_dir, out_file, positive_int, run_dir
+from sl3.cli.common import add_data_arg, device, nonempty_text, nonnegative_int, out_dir, out_file, positive_int, run_dir
 from sl3.errors import UsageError
 
 
@@ -34,6 +34,10 @@ def register(sub: Any) -> None:
     ev.add_argument("--no-grounding", dest="grounded", action="store_false",
                     help="online, let pi_E take its raw argmax action, even on objects out of view (the ablation of "
                          "sl3.sim.grounding; default: only actions on what it can point at)")
+    ev.add_argument("--nav-retries", type=nonnegative_int, default=0, metavar="N",
+                    help="online and end to end: run a navigation step again, at most N times, where pi_E stopped it "
+                         "and nothing the plan's next step names is in view (re-planning after a failed step; "
+                         "default 0)")
     ev.add_argument("--device", default="cpu", type=device, help="where the models run: cpu | cuda | cuda:N (default: cpu)")
     ev.add_argument("--num_threads", "--num-threads", type=positive_int, default=None, metavar="N",
                     help="torch's CPU threads (default: torch's own, one a core). An evaluation runs one step of "
@@ -176,7 +180,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     config = EvalConfig(split=args.split, data=args.data, limit=args.limit, sections=args.sections,
                         all_annotations=args.all_annotations, descriptions=args.descriptions,
-                        grounded=args.grounded, max_fails=args.max_fails, device=args.device)
+                        grounded=args.grounded, nav_retries=args.nav_retries, max_fails=args.max_fails,
+                        device=args.device)
     check_run_dir(args.run, args.data)
     res = evaluate_run(Path(args.run), config)
     _write(args.out, res)

@@ -116,6 +116,9 @@ class Agent:
     grounded: bool = True
     max_subtask_steps: int = MAX_SUBTASK_STEPS  # act(): pi_E's actions per plan step (flat policies: no limit)
     max_plan_len: int = MAX_PLAN_LEN  # act() and closed loop: plan steps of one episode (`plan_cap` of the domain)
+    # a navigation step pi_E stopped where the plan's next step names nothing in view is run again, at most this
+    # often (re-planning after a failed step, docs/experiments/2026-12-21-navigation-retry.md); 0: never
+    nav_retries: int = 0
     # the episode act() is in: its goal, the plan steps written so far, pi_E's rollout state of the last one
     goal: str | None = field(default=None, init=False)
     steps: list[str] = field(default_factory=list, init=False)
@@ -125,6 +128,8 @@ class Agent:
     def __post_init__(self) -> None:
         if self.descriptions not in DESCRIPTION_SOURCES:
             raise ValueError(f"descriptions must be one of {DESCRIPTION_SOURCES}, got {self.descriptions!r}")
+        if not isinstance(self.nav_retries, int) or isinstance(self.nav_retries, bool) or self.nav_retries < 0:
+            raise ValueError(f"nav_retries must be an integer >= 0, got {self.nav_retries!r}")
         if not isinstance(self.max_plan_len, int) or isinstance(self.max_plan_len, bool) or self.max_plan_len < 1:
             raise ValueError(f"max_plan_len must be an integer >= 1, got {self.max_plan_len!r}")
 

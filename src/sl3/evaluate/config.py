@@ -35,7 +35,8 @@ class EvalConfig:
     than one demonstration per trajectory; descriptions: what pi_E executes in the offline and online
     subtask protocols, pi_C's step teacher-forced on the gold plan prefix ("controller", the paper's) or
     the human step ("gold"); grounded: pi_E acts only on what it can point at in view (sl3.sim.grounding;
-    False for the ablation); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
+    False for the ablation); nav_retries: how often a navigation step pi_E stopped where the next step names nothing
+    in view is run again (`Agent.nav_retries`, 0: never); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
     refused-action limit per episode (None: off); device: where the models run."""
 
     split: str = "valid_seen"
@@ -45,6 +46,7 @@ class EvalConfig:
     all_annotations: bool = False
     descriptions: str = "controller"
     grounded: bool = True
+    nav_retries: int = 0
     max_subtask_steps: int = MAX_SUBTASK_STEPS
     max_fails: int | None = MAX_FAILS
     device: str = "cpu"
@@ -70,6 +72,8 @@ class EvalConfig:
                              f"--sections: none given; choose from {', '.join(SECTIONS)}")
         if self.descriptions not in DESCRIPTION_SOURCES:
             raise UsageError(f"--descriptions {self.descriptions!r}: expected one of {', '.join(DESCRIPTION_SOURCES)}")
+        if not isinstance(self.nav_retries, int) or isinstance(self.nav_retries, bool) or self.nav_retries < 0:
+            raise UsageError(f"--nav-retries {self.nav_retries!r}: expected an integer >= 0")
         for name in ("all_annotations", "grounded"):
             if not isinstance(getattr(self, name), bool):
                 raise UsageError(f"evaluation {name} must be True or False, got {getattr(self, name)!r}")

@@ -24,7 +24,6 @@ Failure reasons (the first failing step of a failed episode):
 
 from __future__ import annotations
 
-import os
 
 import statistics
 from dataclasses import asdict, dataclass, field
@@ -79,9 +78,6 @@ class Episode:
     expert_steps: int = 0  # the expert's path length: the trajectory's low-level actions
     plan: list[str] = field(default_factory=list)
     failure: dict[str, Any] | None = None  # {"step", "description", "reason", "detail"} of the first failing step
-
-
-NAV_RETRIES = int(os.environ.get("SL3_NAV_RETRIES", "0"))  # WIP probe: how many times a failed navigation step is tried again
 
 
 class _Run:
@@ -194,7 +190,7 @@ class _Run:
             stopped, _ = self._executor(desc, watch)
             # re-planning after a failed step (issue 33): pi_E stopped where the plan's next step cannot be
             # done (none of the objects it names in view), so the step is tried again from here, a fresh rollout
-            for _ in range(NAV_RETRIES):
+            for _ in range(0 if self.agent.policy.flat else self.agent.nav_retries):
                 if not stopped or self.limits_hit() or self.next_step_possible():
                     break
                 stopped, _ = self._executor(desc, watch)
@@ -215,8 +211,6 @@ class _Run:
     def next_step_possible(self) -> bool:
         """Whether an object the plan's next step names is in view (True when there is no next step or it names
         none); the next step is asked for once and kept (`pending`), as the planner rung does."""
-        from sl3.alfred.skills import mentioned_objects
-
         if self.rung.controller == "gold":
             k = len(self.ep.plan)
             nxt = self.gold_plan[k] if k < len(self.gold_plan) else None
@@ -224,10 +218,7 @@ class _Run:
             if self.pending is None:
                 self.pending = self.agent.policy.next_description(self.goal, self.ep.plan)
             nxt = self.pending
-        if not nxt or is_navigation_description(nxt):
-            return True
-        named = mentioned_objects(nxt)
-        return not named or any(class_in_view(self.env.world, c) for c in named)
+        return next_step_in_view(self.env.world, nxt)
 
     def interact(self, desc: str, j: int | None) -> None:
         from sl3.sim.tasks import subgoal_satisfied
@@ -363,6 +354,17 @@ def reached(world: Any, subgoals: Sequence[Any], j: int) -> bool:
     obj, rec = subgoal_classes(subgoals[j + 1])
     held = world.held_object()
     return class_in_view(world, rec if held is not None and held.cls == obj and rec else obj)
+
+
+def next_step_in_view(world: Any, nxt: str | None) -> bool:
+    """Whether the plan's next step can start where the agent stands: True with no next step, a navigation
+    step or one naming no object, else whether an object it names is in view (`class_in_view`)."""
+    from sl3.alfred.skills import mentioned_objects
+
+    if not nxt or is_navigation_description(nxt):
+        return True
+    named = mentioned_objects(nxt)
+    return not named or any(class_in_view(world, c) for c in named)
 
 
 def class_in_view(world: Any, cls: str) -> bool:

@@ -23,6 +23,7 @@ from sl3.alfred.records import Trajectory
 from sl3.interface import Observations
 from sl3.evaluate.agent import MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, run_executor
 from sl3.evaluate.metrics import summarise_by_type
+from sl3.alfred.language import is_navigation_description
 from sl3.evaluate.planner_steps import planner_goto
 from sl3.logs import progress
 
@@ -75,6 +76,8 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
             state = agent.policy.start_executor(desc, *prefix)
             first, obs = run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails,
                                       state=state, grounded=agent.grounded)
+            first, obs = retry_navigation(agent, env, obs, d, [*d.descriptions[:k], desc], first, max_steps,
+                                          max_fails, check)
             if not reached["ok"]:
                 continue_plan(agent, env, obs, d, [*d.descriptions[:k], desc], first, max_steps, max_fails, check)
             results.append((sg.action, reached["ok"]))
@@ -112,9 +115,37 @@ def continue_plan(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstration,
         rollout, obs = run_executor(agent.executor, env, obs, nxt, max_steps - len(acts), on_step=on_step,
                                     max_fails=None if max_fails is None else max_fails - fails,
                                     state=agent.policy.start_executor(nxt), grounded=agent.grounded)
+        rollout, obs = retry_navigation(agent, env, obs, d, plan, rollout, max_steps - len(acts),
+                                        None if max_fails is None else max_fails - fails, on_step)
         acts += rollout.actions
         fails += rollout.failed
     return Rollout(acts, fails, rollout.stopped, len(acts))
+
+
+def retry_navigation(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstration, plan: list[str], rollout: Rollout,
+                     max_steps: int, max_fails: int | None, on_step: Callable[[dict[str, Any]], bool]
+                     ) -> tuple[Rollout, dict[str, Any]]:
+    """The last step of `plan` again, up to `agent.nav_retries` times, while it is a navigation step pi_E
+    ended by STOP where the plan's next step names nothing in view (`sl3.evaluate.ladder.next_step_in_view`,
+    the step asked for as `continue_plan` will ask); `rollout` and the retries as one rollout, within
+    `max_steps` actions and `max_fails` refusals counted from `rollout`'s start."""
+    from sl3.evaluate.ladder import next_step_in_view
+
+    desc = plan[-1]
+    if agent.policy.flat or not agent.nav_retries or not is_navigation_description(desc):
+        return rollout, obs
+    acts, fails = list(rollout.actions), rollout.failed
+    for _ in range(agent.nav_retries):
+        if not rollout.stopped or len(acts) >= max_steps or (max_fails is not None and fails >= max_fails):
+            break
+        if next_step_in_view(env.world, agent.next_description(d, plan)):
+            break
+        rollout, obs = run_executor(agent.executor, env, obs, desc, max_steps - len(acts), on_step=on_step,
+                                    max_fails=None if max_fails is None else max_fails - fails,
+                                    state=agent.policy.start_executor(desc), grounded=agent.grounded)
+        acts += rollout.actions
+        fails += rollout.failed
+    return Rollout(acts, fails, rollout.stopped, len(acts)), obs
 
 
 def end_to_end(agent: Agent, env: Any, trajectories: Sequence[Trajectory], goals: Sequence[str],

@@ -153,7 +153,7 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
         return evaluate_online_domain(run_dir, c, agent.policy, cfg)
     data_dir = resolve_data_dir(c.data)
     agent, cfg = load_agent(run_dir, data=c.data, device=c.device)
-    agent = Agent(agent.policy, descriptions=c.descriptions, grounded=c.grounded)
+    agent = Agent(agent.policy, descriptions=c.descriptions, grounded=c.grounded, nav_retries=c.nav_retries)
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(c.data))
     if c.split == DEV_SPLIT:
         demos = dev_demos(data_dir, run_dir, c.limit, c.all_annotations)
@@ -164,7 +164,7 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
                                                               demos, domain))
     policy = agent.policy
     out: dict[str, Any] = {"run": str(run_dir), "policy": cfg.algorithm.policy, "split": c.split,
-                           "descriptions": c.descriptions, "grounded": c.grounded,
+                           "descriptions": c.descriptions, "grounded": c.grounded, "nav_retries": c.nav_retries,
                            "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
     timing: dict[str, float] = {}
     steps, fails = c.max_subtask_steps, c.max_fails
