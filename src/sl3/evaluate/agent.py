@@ -37,6 +37,20 @@ class Rollout:
     steps: int
 
 
+def next_step_possible(obs: dict[str, Any], nxt: str | None) -> bool:
+    """Whether the plan's next step can start where the agent stands, by its observation: True with no next step,
+    a navigation step or one naming no object, else whether an object it names is in view
+    (`sl3.sim.grounding.named_in_view`). A navigation step pi_E stopped where this is False is run again
+    (`Agent.nav_retries`)."""
+    from sl3.alfred.skills import mentioned_objects
+    from sl3.sim.grounding import named_in_view
+
+    if not nxt or is_navigation_description(nxt):
+        return True
+    named = mentioned_objects(nxt)
+    return not named or named_in_view(obs, named)
+
+
 def plan_cap(domain: Any) -> int:
     """The most plan steps the agent writes in one episode of `domain`: the domain's own `max_plan_len` where
     it has one (BabyAI's expert narrates ~30 steps on BossLevel), else MAX_PLAN_LEN."""
@@ -124,6 +138,8 @@ class Agent:
     steps: list[str] = field(default_factory=list, init=False)
     _rollout: Any = field(default=None, init=False, repr=False)
     _step_actions: int | None = field(default=None, init=False, repr=False)  # None: no step under way
+    _retries: int = field(default=0, init=False, repr=False)  # times the current step was run again
+    _pending: str | None = field(default=None, init=False, repr=False)  # pi_C's next step, asked for early
 
     def __post_init__(self) -> None:
         if self.descriptions not in DESCRIPTION_SOURCES:
@@ -155,6 +171,7 @@ class Agent:
         if not isinstance(goal, str) or not goal.strip():
             raise UsageError(f"reset(goal): the goal must be a non-empty text, got {goal!r}")
         self.goal, self.steps, self._rollout, self._step_actions = " ".join(goal.split()), [], None, None
+        self._retries, self._pending = 0, None
 
     @property
     def step(self) -> str | None:
@@ -187,21 +204,37 @@ class Agent:
             if self._step_actions is None:  # the last step has ended: pi_C writes the next
                 if len(self.steps) >= self.max_plan_len:
                     return None
-                desc = self.policy.next_description(self.goal, self.steps)
+                desc = self._pending if self._pending is not None else self.policy.next_description(self.goal, self.steps)
+                self._pending = None
                 if desc is None:
                     return None
                 self.steps.append(desc)
-                self._rollout, self._step_actions = self.executor.start(desc), 0
+                self._rollout, self._step_actions, self._retries = self.executor.start(desc), 0, 0
             if not self.policy.flat and self._step_actions >= self.max_subtask_steps:
                 self._step_actions = None
                 continue
             out, self._rollout = self.executor.step(self._rollout, *obs_tensors(observation),
                                                     **({"allowed": grounding(observation)} if self.grounded else {}))
+            if out.stop and self._retry(observation):
+                continue
             if out.stop or out.action is None:
                 self._step_actions = None
                 continue
             self._step_actions += 1
             return out.action
+
+    def _retry(self, observation: dict[str, Any]) -> bool:
+        """After pi_E's STOP: whether the step starts again from here (a navigation step, retries left, and the
+        plan's next step not possible by `next_step_possible`); pi_C's next step is kept for when it is due."""
+        desc = self.steps[-1]
+        if self.policy.flat or self._retries >= self.nav_retries or not is_navigation_description(desc):
+            return False
+        self._pending = self.policy.next_description(self.goal or "", self.steps)
+        if next_step_possible(observation, self._pending):
+            return False
+        self._retries += 1
+        self._rollout, self._step_actions = self.executor.start(desc), 0
+        return True
 
     # ------------------------------------------------------------------ the evaluation protocols
 

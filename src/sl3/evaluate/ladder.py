@@ -31,7 +31,7 @@ from typing import Any, Callable, Sequence
 
 from sl3.alfred.language import is_navigation_description
 from sl3.alfred.records import Trajectory
-from sl3.evaluate.agent import MAX_FAILS, MAX_PLAN_LEN, MAX_SUBTASK_STEPS, Agent, run_executor
+from sl3.evaluate.agent import MAX_FAILS, MAX_PLAN_LEN, MAX_SUBTASK_STEPS, Agent, next_step_possible, run_executor
 from sl3.evaluate.metrics import EpisodeScore, Rate, alfred_metrics
 from sl3.logs import progress as progress_bar
 
@@ -191,7 +191,7 @@ class _Run:
             # re-planning after a failed step (issue 33): pi_E stopped where the plan's next step cannot be
             # done (none of the objects it names in view), so the step is tried again from here, a fresh rollout
             for _ in range(0 if self.agent.policy.flat else self.agent.nav_retries):
-                if not stopped or self.limits_hit() or self.next_step_possible():
+                if not stopped or self.limits_hit() or self.next_step_due_possible():
                     break
                 stopped, _ = self._executor(desc, watch)
             out_of_fails = self.max_fails is not None and self.ep.failed_actions >= self.max_fails
@@ -208,7 +208,7 @@ class _Run:
                 how["place_in_view"] = class_in_view(self.env.world, subgoal_classes(self.subgoals[j])[0])
             self.nav_miss = (len(self.ep.plan) - 1, desc, how)
 
-    def next_step_possible(self) -> bool:
+    def next_step_due_possible(self) -> bool:
         """Whether an object the plan's next step names is in view (True when there is no next step or it names
         none); the next step is asked for once and kept (`pending`), as the planner rung does."""
         if self.rung.controller == "gold":
@@ -218,7 +218,7 @@ class _Run:
             if self.pending is None:
                 self.pending = self.agent.policy.next_description(self.goal, self.ep.plan)
             nxt = self.pending
-        return next_step_in_view(self.env.world, nxt)
+        return next_step_possible(self.env._obs(), nxt)
 
     def interact(self, desc: str, j: int | None) -> None:
         from sl3.sim.tasks import subgoal_satisfied
@@ -354,17 +354,6 @@ def reached(world: Any, subgoals: Sequence[Any], j: int) -> bool:
     obj, rec = subgoal_classes(subgoals[j + 1])
     held = world.held_object()
     return class_in_view(world, rec if held is not None and held.cls == obj and rec else obj)
-
-
-def next_step_in_view(world: Any, nxt: str | None) -> bool:
-    """Whether the plan's next step can start where the agent stands: True with no next step, a navigation
-    step or one naming no object, else whether an object it names is in view (`class_in_view`)."""
-    from sl3.alfred.skills import mentioned_objects
-
-    if not nxt or is_navigation_description(nxt):
-        return True
-    named = mentioned_objects(nxt)
-    return not named or any(class_in_view(world, c) for c in named)
 
 
 def class_in_view(world: Any, cls: str) -> bool:

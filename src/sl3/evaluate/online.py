@@ -21,7 +21,8 @@ from typing import Any, Callable, Sequence
 from sl3.alfred.demos import Demonstration
 from sl3.alfred.records import Trajectory
 from sl3.interface import Observations
-from sl3.evaluate.agent import MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, run_executor
+from sl3.evaluate.agent import (MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, next_step_possible,
+                                run_executor)
 from sl3.evaluate.metrics import summarise_by_type
 from sl3.alfred.language import is_navigation_description
 from sl3.evaluate.planner_steps import planner_goto
@@ -126,11 +127,9 @@ def retry_navigation(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstrati
                      max_steps: int, max_fails: int | None, on_step: Callable[[dict[str, Any]], bool]
                      ) -> tuple[Rollout, dict[str, Any]]:
     """The last step of `plan` again, up to `agent.nav_retries` times, while it is a navigation step pi_E
-    ended by STOP where the plan's next step names nothing in view (`sl3.evaluate.ladder.next_step_in_view`,
+    ended by STOP where the plan's next step names nothing in view (`sl3.evaluate.agent.next_step_possible`,
     the step asked for as `continue_plan` will ask); `rollout` and the retries as one rollout, within
     `max_steps` actions and `max_fails` refusals counted from `rollout`'s start."""
-    from sl3.evaluate.ladder import next_step_in_view
-
     desc = plan[-1]
     if agent.policy.flat or not agent.nav_retries or not is_navigation_description(desc):
         return rollout, obs
@@ -138,7 +137,7 @@ def retry_navigation(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstrati
     for _ in range(agent.nav_retries):
         if not rollout.stopped or len(acts) >= max_steps or (max_fails is not None and fails >= max_fails):
             break
-        if next_step_in_view(env.world, agent.next_description(d, plan)):
+        if next_step_possible(obs, agent.next_description(d, plan)):
             break
         rollout, obs = run_executor(agent.executor, env, obs, desc, max_steps - len(acts), on_step=on_step,
                                     max_fails=None if max_fails is None else max_fails - fails,

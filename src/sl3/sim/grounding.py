@@ -124,3 +124,21 @@ def _spec_table(specs: Sequence[ActionSpec]) -> _SpecTable:
         _TABLES.clear()
     _TABLES[id(specs)] = (specs, table)
     return table
+
+
+_INSIDE = NUM_CLASSES + 5 + len(FLAG_NAMES)  # the number of objects inside / 5, after the flags
+
+
+def named_in_view(obs: Mapping[str, Any], classes: Sequence[str]) -> bool:
+    """Whether the observation shows, within reach, an object of one of `classes`, or a closed container with
+    something inside (which may hold it: "find the lettuce" ends facing the closed fridge); the observation's
+    rows only, as the agent sees them."""
+    feats = np.asarray(obs["obs_feats"])[np.asarray(obs["obs_mask"], dtype=bool)]
+    feats = feats[feats[:, _FAR] < 0.5]
+    if not len(feats):
+        return False
+    wanted = [_CLASS_INDEX[c] for c in classes if c in _CLASS_INDEX]
+    if wanted and np.isin(feats[:, :NUM_CLASSES].argmax(1), wanted).any():
+        return True
+    closed = (feats[:, _FLAG["openable"]] > 0.5) & (feats[:, _FLAG["open"]] < 0.5) & (feats[:, _INSIDE] > 0)
+    return bool(closed.any())
