@@ -147,6 +147,9 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
         if c.split == DEV_SPLIT:
             raise UsageError(f"--split dev: the held-out train demonstrations are evaluated for ALFRED runs only; "
                              f"{run_dir} is a {TrainConfig.load(run_dir / 'config.json').data.domain} run")
+        if c.nav_retries:
+            raise UsageError(f"--nav-retries: the check reads ALFRED's object rows; {run_dir} is a "
+                             f"{TrainConfig.load(run_dir / 'config.json').data.domain} run")
         from sl3.evaluate.closed_loop import evaluate_online_domain
 
         agent, cfg = load_agent(run_dir, data=c.data, device=c.device)
