@@ -24,13 +24,14 @@ Failure reasons (the first failing step of a failed episode):
 
 from __future__ import annotations
 
+
 import statistics
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Sequence
 
 from sl3.alfred.language import is_navigation_description
 from sl3.alfred.records import Trajectory
-from sl3.evaluate.agent import MAX_FAILS, MAX_PLAN_LEN, MAX_SUBTASK_STEPS, Agent, run_executor
+from sl3.evaluate.agent import MAX_FAILS, MAX_PLAN_LEN, MAX_SUBTASK_STEPS, Agent, next_step_possible, run_executor
 from sl3.evaluate.metrics import EpisodeScore, Rate, alfred_metrics
 from sl3.logs import progress as progress_bar
 
@@ -187,6 +188,12 @@ class _Run:
                     seen["target"] = seen["target"] or reached(self.env.world, self.subgoals, j)
 
             stopped, _ = self._executor(desc, watch)
+            # re-planning after a failed step (issue 33): pi_E stopped where the plan's next step cannot be
+            # done (none of the objects it names in view), so the step is tried again from here, a fresh rollout
+            for _ in range(0 if self.agent.policy.flat else self.agent.nav_retries):
+                if not stopped or self.limits_hit() or self.next_step_due_possible():
+                    break
+                stopped, _ = self._executor(desc, watch)
             out_of_fails = self.max_fails is not None and self.ep.failed_actions >= self.max_fails
             how = {"ended": "STOP" if stopped else "refused-action limit" if out_of_fails else "step limit",
                    "actions": seen["actions"], "passed_target": seen["target"]}
@@ -200,6 +207,18 @@ class _Run:
                 # the place the gold step goes to (a counter top, say) in view: stopped at the wrong one of it
                 how["place_in_view"] = class_in_view(self.env.world, subgoal_classes(self.subgoals[j])[0])
             self.nav_miss = (len(self.ep.plan) - 1, desc, how)
+
+    def next_step_due_possible(self) -> bool:
+        """Whether an object the plan's next step names is in view (True when there is no next step or it names
+        none); the next step is asked for once and kept (`pending`), as the planner rung does."""
+        if self.rung.controller == "gold":
+            k = len(self.ep.plan)
+            nxt = self.gold_plan[k] if k < len(self.gold_plan) else None
+        else:
+            if self.pending is None:
+                self.pending = self.agent.policy.next_description(self.goal, self.ep.plan)
+            nxt = self.pending
+        return next_step_possible(self.env._obs(), nxt)
 
     def interact(self, desc: str, j: int | None) -> None:
         from sl3.sim.tasks import subgoal_satisfied

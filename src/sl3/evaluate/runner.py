@@ -147,13 +147,16 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
         if c.split == DEV_SPLIT:
             raise UsageError(f"--split dev: the held-out train demonstrations are evaluated for ALFRED runs only; "
                              f"{run_dir} is a {TrainConfig.load(run_dir / 'config.json').data.domain} run")
+        if c.nav_retries:
+            raise UsageError(f"--nav-retries: the check reads ALFRED's object rows; {run_dir} is a "
+                             f"{TrainConfig.load(run_dir / 'config.json').data.domain} run")
         from sl3.evaluate.closed_loop import evaluate_online_domain
 
         agent, cfg = load_agent(run_dir, data=c.data, device=c.device)
         return evaluate_online_domain(run_dir, c, agent.policy, cfg)
     data_dir = resolve_data_dir(c.data)
     agent, cfg = load_agent(run_dir, data=c.data, device=c.device)
-    agent = Agent(agent.policy, descriptions=c.descriptions, grounded=c.grounded)
+    agent = Agent(agent.policy, descriptions=c.descriptions, grounded=c.grounded, nav_retries=c.nav_retries)
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(c.data))
     if c.split == DEV_SPLIT:
         demos = dev_demos(data_dir, run_dir, c.limit, c.all_annotations)
@@ -164,7 +167,7 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
                                                               demos, domain))
     policy = agent.policy
     out: dict[str, Any] = {"run": str(run_dir), "policy": cfg.algorithm.policy, "split": c.split,
-                           "descriptions": c.descriptions, "grounded": c.grounded,
+                           "descriptions": c.descriptions, "grounded": c.grounded, "nav_retries": c.nav_retries,
                            "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
     timing: dict[str, float] = {}
     steps, fails = c.max_subtask_steps, c.max_fails
