@@ -24,7 +24,6 @@ Failure reasons (the first failing step of a failed episode):
 
 from __future__ import annotations
 
-
 import statistics
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Sequence
@@ -114,12 +113,20 @@ class _Run:
             self.nav_miss = None
 
     def next_step(self) -> str | None:
+        """The plan's next step, consumed (`peek_next` says it without)."""
+        desc = self.peek_next()
+        self.pending = None
+        return desc
+
+    def peek_next(self) -> str | None:
+        """The plan's next step before it is due: the gold one, or pi_C's asked for once and kept (`pending`;
+        greedy, so asking after acting would give the same step)."""
         if self.rung.controller == "gold":
             k = len(self.ep.plan)
             return self.gold_plan[k] if k < len(self.gold_plan) else None
-        desc = self.pending if self.pending is not None else self.agent.policy.next_description(self.goal, self.ep.plan)
-        self.pending = None
-        return desc
+        if self.pending is None:
+            self.pending = self.agent.policy.next_description(self.goal, self.ep.plan)
+        return self.pending
 
     def match(self, desc: str, navigation: bool) -> int | None:
         """The gold subgoal this step is (for the diagnosis and the oracles), or None.
@@ -171,13 +178,8 @@ class _Run:
                 if self.limits_hit():
                     break
         elif self.rung.navigation == "planner":
-            if self.rung.controller == "gold":
-                k = len(self.ep.plan)
-                nxt = self.gold_plan[k] if k < len(self.gold_plan) else None
-            else:
-                # the planner goes where the controller's next step can be done, so ask for it first (greedy:
-                # asking again after navigating would give the same step)
-                nxt = self.pending = self.agent.policy.next_description(self.goal, self.ep.plan)
+            # the planner goes where the plan's next step can be done, so that step is asked for first
+            nxt = self.peek_next()
             self.ep.failed_actions += planner_goto(self.env, desc, nxt, self.ep.plan[:-1])[1]
         else:
             seen = {"target": False, "actions": 0}
@@ -191,7 +193,7 @@ class _Run:
             # re-planning after a failed step (issue 33): pi_E stopped where the plan's next step cannot be
             # done (none of the objects it names in view), so the step is tried again from here, a fresh rollout
             for _ in range(0 if self.agent.policy.flat else self.agent.nav_retries):
-                if not stopped or self.limits_hit() or self.next_step_due_possible():
+                if not stopped or self.limits_hit() or next_step_possible(self.env._obs(), self.peek_next()):
                     break
                 stopped, _ = self._executor(desc, watch)
             out_of_fails = self.max_fails is not None and self.ep.failed_actions >= self.max_fails
@@ -207,18 +209,6 @@ class _Run:
                 # the place the gold step goes to (a counter top, say) in view: stopped at the wrong one of it
                 how["place_in_view"] = class_in_view(self.env.world, subgoal_classes(self.subgoals[j])[0])
             self.nav_miss = (len(self.ep.plan) - 1, desc, how)
-
-    def next_step_due_possible(self) -> bool:
-        """Whether an object the plan's next step names is in view (True when there is no next step or it names
-        none); the next step is asked for once and kept (`pending`), as the planner rung does."""
-        if self.rung.controller == "gold":
-            k = len(self.ep.plan)
-            nxt = self.gold_plan[k] if k < len(self.gold_plan) else None
-        else:
-            if self.pending is None:
-                self.pending = self.agent.policy.next_description(self.goal, self.ep.plan)
-            nxt = self.pending
-        return next_step_possible(self.env._obs(), nxt)
 
     def interact(self, desc: str, j: int | None) -> None:
         from sl3.sim.tasks import subgoal_satisfied

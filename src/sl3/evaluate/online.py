@@ -19,12 +19,12 @@ from __future__ import annotations
 from typing import Any, Callable, Sequence
 
 from sl3.alfred.demos import Demonstration
+from sl3.alfred.language import is_navigation_description
 from sl3.alfred.records import Trajectory
 from sl3.interface import Observations
 from sl3.evaluate.agent import (MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, next_step_possible,
                                 run_executor)
 from sl3.evaluate.metrics import summarise_by_type
-from sl3.alfred.language import is_navigation_description
 from sl3.evaluate.planner_steps import planner_goto
 from sl3.logs import progress
 
@@ -77,10 +77,10 @@ def online_subtasks(agent: Agent, env: Any, demos: Sequence[Demonstration], max_
             state = agent.policy.start_executor(desc, *prefix)
             first, obs = run_executor(agent.executor, env, obs, desc, max_steps, on_step=check, max_fails=max_fails,
                                       state=state, grounded=agent.grounded)
-            first, obs = retry_navigation(agent, env, obs, d, [*d.descriptions[:k], desc], first, max_steps,
-                                          max_fails, check)
+            plan = [*d.descriptions[:k], desc]
+            first, obs = retry_navigation(agent, env, obs, d, plan, first, max_steps, max_fails, check)
             if not reached["ok"]:
-                continue_plan(agent, env, obs, d, [*d.descriptions[:k], desc], first, max_steps, max_fails, check)
+                continue_plan(agent, env, obs, d, plan, first, max_steps, max_fails, check)
             results.append((sg.action, reached["ok"]))
     out = summarise_by_type(results)
     out["skipped_expert_prefix_failed"] = skipped

@@ -39,6 +39,13 @@ def grounding(obs: Mapping[str, Any]) -> "Grounding":
     return Grounding(obs)
 
 
+def _rows_in_reach(obs: Mapping[str, Any]) -> np.ndarray:
+    """The observation's listed object rows (M, F) within reach: far rows (beyond reach, or remembered) cannot
+    be acted on."""
+    feats = np.asarray(obs["obs_feats"])[np.asarray(obs["obs_mask"], dtype=bool)]
+    return feats[feats[:, _FAR] < 0.5]
+
+
 class Grounding:
     """One observation's filter: ``g(spec)`` says whether the agent can take the action from here (STOP as
     None: always); ``g.mask(specs)`` answers for a whole action vocabulary at once, equal to
@@ -46,8 +53,7 @@ class Grounding:
     was a fifth of an evaluation's time)."""
 
     def __init__(self, obs: Mapping[str, Any]) -> None:
-        feats = np.asarray(obs["obs_feats"])[np.asarray(obs["obs_mask"], dtype=bool)]
-        feats = feats[feats[:, _FAR] < 0.5]
+        feats = _rows_in_reach(obs)
         state = np.asarray(obs["state_feats"])
         self.held = OBJECT_CLASSES[int(state[:NUM_CLASSES].argmax())] if state[NUM_CLASSES] > 0.5 else None
         # per action, the classes in view it can act on, as a (len(_NEEDS), C) table; receptacles in view (C,)
@@ -133,8 +139,7 @@ def named_in_view(obs: Mapping[str, Any], classes: Sequence[str]) -> bool:
     """Whether the observation shows, within reach, an object of one of `classes`, or a closed container with
     something inside (which may hold it: "find the lettuce" ends facing the closed fridge); the observation's
     rows only, as the agent sees them."""
-    feats = np.asarray(obs["obs_feats"])[np.asarray(obs["obs_mask"], dtype=bool)]
-    feats = feats[feats[:, _FAR] < 0.5]
+    feats = _rows_in_reach(obs)
     if not len(feats):
         return False
     wanted = [_CLASS_INDEX[c] for c in classes if c in _CLASS_INDEX]
