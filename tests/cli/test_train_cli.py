@@ -41,7 +41,7 @@ ON = {"algorithm.relabel_with_plans": True, "algorithm.nav_recovery": 2, "algori
       "algorithm.label_rerank": True, "algorithm.label_beam": 4, "optim.action_balance": 0.5,
       "model.goal_attention": True, "model.drop_features": "free_space,far_objects",
       "algorithm.hmm": "kind3", "algorithm.segment_count": "model_dp", "algorithm.boundary_observations": True,
-      "model.executor_goal": True, "optim.refit_epochs": 1, "algorithm.first_segmentation": "marginal",
+      "model.executor_goal": True, "algorithm.first_segmentation": "marginal",
       "optim.marginal_epochs": 3, "model.executor_context": 8}
 
 

@@ -245,3 +245,31 @@ def test_checkpoints_inside_epochs_change_no_weight(tmp_path):
     every_batch, _ = _fitted(tmp_path, "every", {"checkpoint_minutes": 1e-9})
     never, _ = _fitted(tmp_path, "never", {"checkpoint_minutes": 0.0})
     _same_weights(every_batch, never)
+
+
+def test_a_fit_capped_at_the_epoch_it_keeps_has_the_same_weights(tmp_path):
+    """The property `optim.refit_epochs` relies on: a fit keeps its best epoch's weights, and epoch e's weights
+    do not depend on how many epochs follow, so capping max_epochs at the kept epoch changes no weight. The dev
+    objective is made worse every epoch (a penalty on top of the true one), so the uncapped fit keeps epoch 1
+    and runs two more."""
+    train, fn, settings, _, _ = _fit_setup(tmp_path, "unused")
+    batches_per_epoch = 5
+
+    def worse_each_epoch(model, examples):  # noqa: ANN001, ANN202
+        if model.training:
+            worse_each_epoch.calls += 1
+            return fn(model, examples)
+        return fn(model, examples) - 100.0 * (worse_each_epoch.calls // batches_per_epoch)
+
+    worse_each_epoch.size = fn.size
+    runs = {}
+    for name, epochs in (("uncapped", 3), ("capped", 1)):
+        worse_each_epoch.calls = 0
+        log = MetricsLog(tmp_path / f"{name}.jsonl")
+        ex = _executor(dropout=0.2)
+        out = fit(ex, worse_each_epoch, train, train[:4], dataclasses.replace(settings, max_epochs=epochs),
+                  "pi_E", log, World(), "test")
+        runs[name] = (ex, out, [r["best"] for r in _records(log) if "train_nll" in r])
+    assert runs["uncapped"][2] == [True, False, False] and runs["uncapped"][1]["epochs"] == 3
+    assert runs["capped"][2] == [True] and runs["capped"][1]["best_dev"] == runs["uncapped"][1]["best_dev"]
+    _same_weights(runs["uncapped"][0], runs["capped"][0])

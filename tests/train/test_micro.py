@@ -331,3 +331,17 @@ def test_a_run_with_nothing_to_label_trains_no_q_and_the_same_pi_c_and_pi_e(tmp_
     bare = [d.__class__(**{**d.__dict__, "descriptions": ()}) for d in demos]
     segs = load_segmenter(lean, data=cfg.data.dir)(bare)
     assert all(s.labels is not None for s in segs)  # a run without q keeps pi_C's steps
+
+
+def test_refit_epochs_caps_pi_e_after_the_first_update_only(tmp_path: Path, obs_cache: Path) -> None:
+    """`optim.refit_epochs`: pi_E's fit in the first update runs max_epochs, in the later ones (warm from the
+    previous iteration's pi_E) refit_epochs; pi_C's and q's epochs are their own."""
+    cfg = preset_config("micro", {**ONE_EPOCH, "optim.max_epochs": 2, "optim.refit_epochs": 1,
+                                  "algorithm.iterations": 3})
+    run = train(cfg, tmp_path / "run", obs_cache=obs_cache)
+    epochs: dict[str, int] = {}
+    for r in read_metrics(run):
+        if r.get("model") == "pi_E" and "epoch" in r and "train_nll" in r:
+            epochs[r["phase"]] = max(epochs.get(r["phase"], 0), r["epoch"])
+    assert epochs == {"it1.update": 2, "it2.update": 1, "it3.update": 1}
+    assert json.loads((run / "config.json").read_text())["optim"]["refit_epochs"] == 1

@@ -85,7 +85,11 @@ class OptimConfig:
     weight_decay: float = 0.01
     batch_size: int = 32
     whole_demo_batch_size: int | None = None  # flat baselines; None: max(4, batch_size // the policy's divisor)
-    max_epochs: int = 8  # pi_E's epochs in every update phase
+    max_epochs: int = 8  # pi_E's epochs in the first update phase (and in every one, without refit_epochs)
+    # pi_E's epochs in the update phases after the first, whose fit starts from the previous iteration's model
+    # (None: max_epochs); a fit keeps its best epoch, so a cap at the epoch early stopping would keep changes
+    # no weight (docs/experiments/2026-12-22-default-refit-epochs.md)
+    refit_epochs: int | None = None
     patience: int = 2  # early stopping on the dev split's loss
     q_epochs: int = 8
     q_init_epochs: int = 20  # q's initialisation on the annotated demos (cheap, and every label depends on it)
@@ -317,6 +321,7 @@ RULES: tuple[Rule, ...] = (
     Rule("optim.batch_size", "int", 1),
     Rule("optim.whole_demo_batch_size", "int", 1, optional=True),
     Rule("optim.max_epochs", "int", 1),
+    Rule("optim.refit_epochs", "int", 1, optional=True),
     Rule("optim.patience", "int", 1),
     Rule("optim.q_epochs", "int", 1),
     Rule("optim.q_init_epochs", "int", 1),
@@ -426,14 +431,13 @@ RETIRED: dict[str, Any] = {
     "model.drop_features": "",
     "algorithm.boundary_observations": False,
     "model.executor_goal": False,
-    "optim.refit_epochs": None,
     "algorithm.first_segmentation": "hmm",
     "optim.marginal_epochs": 10,
     "model.executor_context": 0,
 }
 # the last commit of a switch retired after RETIRED_AT (docs/experiments/: each one's finding)
 RETIRED_IN: dict[str, str] = {"algorithm.boundary_observations": "eb68cee", "model.executor_goal": "fc0f5f9",
-                              "optim.refit_epochs": "2d8b673", "algorithm.first_segmentation": "9a4ac24",
+                              "algorithm.first_segmentation": "9a4ac24",
                               "optim.marginal_epochs": "9a4ac24", "model.executor_context": "e4681e3"}
 # values of kept fields that were retired
 RETIRED_VALUES: dict[str, tuple[Any, ...]] = {"algorithm.hmm": ("kind3",), "algorithm.segment_count": ("model_dp",)}
@@ -571,10 +575,11 @@ def with_defaults(flags: Sequence[str], groups: Sequence[Sequence[str]]) -> list
 
 
 def epochs_overrides(epochs: int | None) -> dict[str, Any]:
-    """`--epochs N`: the max epochs of every model in every update phase (pi_E, q, pi_C)."""
+    """`--epochs N`: the max epochs of every model in every update phase (pi_E, its refits, q, pi_C)."""
     if epochs is None:
         return {}
-    return {"optim.max_epochs": epochs, "optim.q_epochs": epochs, "optim.controller_epochs": epochs}
+    return {"optim.max_epochs": epochs, "optim.refit_epochs": epochs, "optim.q_epochs": epochs,
+            "optim.controller_epochs": epochs}
 
 
 def _plain(arg: str) -> bool:

@@ -575,8 +575,9 @@ class SL3Trainer:
         fits = [fit(self.policy.controller, controller_ll, plans, dplans,
                     self.fit_settings(seed + 1, self.cfg.optim.controller_epochs), "pi_C", self.log, self.world,
                     phase, ck),
-                fit(self.policy.executor, executor_ll(d.store), segs, dsegs, self.fit_settings(seed + 2), "pi_E",
-                    self.log, self.world, phase, ck)]
+                fit(self.policy.executor, executor_ll(d.store), segs, dsegs,
+                    self.fit_settings(seed + 2, self.executor_epochs(phase)), "pi_E", self.log, self.world, phase,
+                    ck)]
         if self.policy.proposal is None or not self.to_label:
             self.log.log(phase=phase, model="q", event="skipped", reason="q labels nothing in this run")
             return fits_summary(fits) + "; no q (it labels nothing in this run)"
@@ -586,6 +587,12 @@ class SL3Trainer:
         fits.append(fit(self.policy.proposal, proposal_ll, props, dprops,
                         self.fit_settings(seed + 3, self.cfg.optim.q_epochs), "q", self.log, self.world, phase, ck))
         return fits_summary(fits)
+
+    def executor_epochs(self, phase: str) -> int:
+        """pi_E's epochs in `phase`: max_epochs in the first update; refit_epochs (when set) in the later ones,
+        whose fit starts from the model the previous iteration left."""
+        c = self.cfg.optim
+        return c.refit_epochs if c.refit_epochs is not None and phase != "it1.update" else c.max_epochs
 
     def update_demos(self, pool: Sequence[Demonstration]) -> list[Demonstration]:
         if self.cfg.algorithm.no_latent:
