@@ -223,14 +223,27 @@ class Agent:
             self._step_actions += 1
             return out.action
 
-    def _retry(self, observation: dict[str, Any]) -> bool:
-        """After pi_E's STOP: whether the step starts again from here (a navigation step, retries left, and the
-        plan's next step not possible by `next_step_possible`); pi_C's next step is kept for when it is due."""
-        desc = self.steps[-1]
-        if self.policy.flat or self._retries >= self.nav_retries or not is_navigation_description(desc):
+    def retry_due(self, desc: str, stopped: bool, retries: int, observation: dict[str, Any],
+                  next_step: Callable[[], str | None]) -> bool:
+        """Whether step `desc`, just ended, is run again from here (re-planning after a failed step, issue 33):
+        a hierarchical policy's navigation step that pi_E ended by STOP (`stopped`), run again fewer than
+        `nav_retries` times so far (`retries`), where the plan's next step (`next_step()`, asked for only
+        then) cannot start in `observation` (`next_step_possible`). Every protocol asks this one question;
+        the episode's own limits (actions, refusals) are the caller's."""
+        if self.policy.flat or not stopped or retries >= self.nav_retries or not is_navigation_description(desc):
             return False
-        self._pending = self.policy.next_description(self.goal or "", self.steps)
-        if next_step_possible(observation, self._pending):
+        return not next_step_possible(observation, next_step())
+
+    def _retry(self, observation: dict[str, Any]) -> bool:
+        """After pi_E's STOP: whether the step starts again from here (`retry_due`); pi_C's next step, asked
+        for to decide, is kept for when it is due."""
+        desc = self.steps[-1]
+
+        def pending() -> str | None:
+            self._pending = self.policy.next_description(self.goal or "", self.steps)
+            return self._pending
+
+        if not self.retry_due(desc, True, self._retries, observation, pending):
             return False
         self._retries += 1
         self._rollout, self._step_actions = self.executor.start(desc), 0

@@ -30,7 +30,7 @@ from typing import Any, Callable, Sequence
 
 from sl3.alfred.language import is_navigation_description
 from sl3.alfred.records import Trajectory
-from sl3.evaluate.agent import MAX_FAILS, MAX_PLAN_LEN, MAX_SUBTASK_STEPS, Agent, next_step_possible, run_executor
+from sl3.evaluate.agent import MAX_FAILS, MAX_PLAN_LEN, MAX_SUBTASK_STEPS, Agent, run_executor
 from sl3.evaluate.metrics import EpisodeScore, Rate, alfred_metrics
 from sl3.logs import progress as progress_bar
 
@@ -192,9 +192,9 @@ class _Run:
             stopped, _ = self._executor(desc, watch)
             # re-planning after a failed step (issue 33): pi_E stopped where the plan's next step cannot be
             # done (none of the objects it names in view), so the step is tried again from here, a fresh rollout
-            for _ in range(0 if self.agent.policy.flat else self.agent.nav_retries):
-                if not stopped or self.limits_hit() or next_step_possible(self.env._obs(), self.peek_next()):
-                    break
+            retries = 0
+            while not self.limits_hit() and self.agent.retry_due(desc, stopped, retries, self.env._obs(), self.peek_next):
+                retries += 1
                 stopped, _ = self._executor(desc, watch)
             out_of_fails = self.max_fails is not None and self.ep.failed_actions >= self.max_fails
             how = {"ended": "STOP" if stopped else "refused-action limit" if out_of_fails else "step limit",

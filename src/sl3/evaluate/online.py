@@ -19,11 +19,9 @@ from __future__ import annotations
 from typing import Any, Callable, Sequence
 
 from sl3.alfred.demos import Demonstration
-from sl3.alfred.language import is_navigation_description
 from sl3.alfred.records import Trajectory
 from sl3.interface import Observations
-from sl3.evaluate.agent import (MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, next_step_possible,
-                                run_executor)
+from sl3.evaluate.agent import (MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, run_executor)
 from sl3.evaluate.metrics import summarise_by_type
 from sl3.evaluate.planner_steps import planner_goto
 from sl3.logs import progress
@@ -131,14 +129,10 @@ def retry_navigation(agent: Agent, env: Any, obs: dict[str, Any], d: Demonstrati
     the step asked for as `continue_plan` will ask); `rollout` and the retries as one rollout, within
     `max_steps` actions and `max_fails` refusals counted from `rollout`'s start."""
     desc = plan[-1]
-    if agent.policy.flat or not agent.nav_retries or not is_navigation_description(desc):
-        return rollout, obs
-    acts, fails = list(rollout.actions), rollout.failed
-    for _ in range(agent.nav_retries):
-        if not rollout.stopped or len(acts) >= max_steps or (max_fails is not None and fails >= max_fails):
-            break
-        if next_step_possible(obs, agent.next_description(d, plan)):
-            break
+    acts, fails, retries = list(rollout.actions), rollout.failed, 0
+    while (len(acts) < max_steps and (max_fails is None or fails < max_fails)
+           and agent.retry_due(desc, rollout.stopped, retries, obs, lambda: agent.next_description(d, plan))):
+        retries += 1
         rollout, obs = run_executor(agent.executor, env, obs, desc, max_steps - len(acts), on_step=on_step,
                                     max_fails=None if max_fails is None else max_fails - fails,
                                     state=agent.policy.start_executor(desc), grounded=agent.grounded)
