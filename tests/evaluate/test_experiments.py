@@ -77,3 +77,6 @@ def test_no_latent_gets_the_update_budget_of_the_latent_rows():
     o = preset_config("default").optim
     got = no_latent_overrides("default")
     assert (got["optim.max_epochs"], got["optim.controller_epochs"]) == (10 * o.max_epochs, 10 * o.controller_epochs)
+    # and ten times pi_E's refit epochs where the preset caps them (the default's second iteration), none else
+    assert o.refit_epochs is not None and got["optim.refit_epochs"] == 10 * o.refit_epochs
+    assert "optim.refit_epochs" not in nl.overrides and "optim.refit_epochs" not in no_latent_overrides("quick")

@@ -24,9 +24,12 @@ def test_presets() -> None:
     # the boundary model sets the unannotated demos' count in every preset but micro (the paper's count there)
     assert {preset_config(n).algorithm.segment_count for n in ("quick", "default", "paper")} == {"model"}
     assert preset_config("micro").algorithm.segment_count == "labels"
+    # pi_E's second-iteration refit is one epoch at the default scale only (its best there on two seeds)
+    assert preset_config("default").optim.refit_epochs == 1
+    assert {preset_config(n).optim.refit_epochs for n in ("quick", "paper", "micro")} == {None}
     # --epochs N sets every model's epochs
     two = preset_config("quick", epochs_overrides(2)).optim
-    assert (two.max_epochs, two.q_epochs, two.controller_epochs) == (2, 2, 2)
+    assert (two.max_epochs, two.refit_epochs, two.q_epochs, two.controller_epochs) == (2, 2, 2, 2)
     # the object memory and goal match are on in the quick and default presets, off in the paper's
     d = preset_config("default")
     assert (d.data.object_memory, d.model.goal_match) == (True, True)

@@ -41,15 +41,16 @@ class Claim:
 
 
 def experiments_for(pretrained_backbone: bool, fractions: Sequence[float] = FRACTIONS,
-                    epochs: tuple[int, int] = (3, 8)) -> list[Experiment]:
+                    epochs: tuple[int, int] = (3, 8), refit: int | None = None) -> list[Experiment]:
     """The supervision fractions, then the ablations (no-pretrain only where a pretrained backbone is used).
 
-    ``epochs``: the preset's (pi_E, pi_C) epochs per update; no-latent trains at the latent rows' update
-    budget (`sl3.evaluate.report.matched_no_latent`)."""
+    ``epochs``: the preset's (pi_E, pi_C) epochs per update, ``refit`` its pi_E epochs after the first update
+    (`optim.refit_epochs`); no-latent trains at the latent rows' update budget
+    (`sl3.evaluate.report.matched_no_latent`)."""
     from sl3.evaluate.report import matched_no_latent
 
     out = [Experiment(_frac_name(f), f"sup-{f:g}", {"data.fraction": f}) for f in fractions]
-    out += [Experiment("no-latent", "no-latent-matched", matched_no_latent(epochs)),
+    out += [Experiment("no-latent", "no-latent-matched", matched_no_latent(epochs, refit)),
             Experiment("(SL)^3 (ground-truth alignments)", "gold",
                        {"data.fraction": 0.1, "algorithm.gold_alignments": True})]
     if pretrained_backbone:
@@ -122,7 +123,7 @@ def run_experiments(preset: str, out: Path, data: str | None, split: str, limit:
     out = make_dir(out)
     base = preset_config(preset, extra or {})
     exps = experiments_for(base.model.backbone != "tiny", fractions,
-                           (base.optim.max_epochs, base.optim.controller_epochs))
+                           (base.optim.max_epochs, base.optim.controller_epochs), base.optim.refit_epochs)
     todo = [(e, seed) for seed in range(seeds) for e in exps]
     found: dict[str, dict[int, float]] = {}
     summary: dict[str, Any] = {}

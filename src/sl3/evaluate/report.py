@@ -51,15 +51,19 @@ class Variant:
 NO_LATENT_EPOCH_SCALE = 10  # 1 / the annotated fraction the no-latent row updates on
 
 
-def matched_no_latent(epochs: tuple[int, int]) -> dict[str, Any]:
-    """The no-latent ablation at the (SL)^3 rows' update budget, for a preset's (pi_E, pi_C) epochs per update.
+def matched_no_latent(epochs: tuple[int, int], refit: int | None = None) -> dict[str, Any]:
+    """The no-latent ablation at the (SL)^3 rows' update budget, for a preset's (pi_E, pi_C) epochs per update
+    (and pi_E's `optim.refit_epochs` after the first update, where the preset sets it).
 
     It updates on the annotated tenth only, so at the same epochs it would take a tenth of the gradient steps
     (measured at quick: ~230 against ~2,400 for pi_E, and 3.7 offline Avg); it gets ten times the epochs and
     still stops early on its dev NLL (`optim.patience`)."""
-    return {"data.fraction": 0.1, "algorithm.no_latent": True,
-            "optim.max_epochs": epochs[0] * NO_LATENT_EPOCH_SCALE,
-            "optim.controller_epochs": epochs[1] * NO_LATENT_EPOCH_SCALE}
+    out = {"data.fraction": 0.1, "algorithm.no_latent": True,
+           "optim.max_epochs": epochs[0] * NO_LATENT_EPOCH_SCALE,
+           "optim.controller_epochs": epochs[1] * NO_LATENT_EPOCH_SCALE}
+    if refit is not None:
+        out["optim.refit_epochs"] = refit * NO_LATENT_EPOCH_SCALE
+    return out
 
 
 def no_latent_overrides(preset: str) -> dict[str, Any]:
@@ -67,7 +71,7 @@ def no_latent_overrides(preset: str) -> dict[str, Any]:
     from sl3.train.config import preset_config
 
     o = preset_config(preset).optim
-    return matched_no_latent((o.max_epochs, o.controller_epochs))
+    return matched_no_latent((o.max_epochs, o.controller_epochs), o.refit_epochs)
 
 
 def variants_for(preset: str) -> list[Variant]:

@@ -88,7 +88,7 @@ class OptimConfig:
     max_epochs: int = 8  # pi_E's epochs in the first update phase (and in every one, without refit_epochs)
     # pi_E's epochs in the update phases after the first, whose fit starts from the previous iteration's model
     # (None: max_epochs); a fit keeps its best epoch, so a cap at the epoch early stopping would keep changes
-    # no weight (docs/experiments/2026-12-22-default-refit-epochs.md)
+    # no weight (docs/experiments/2026-12-21-default-refit-epochs.md)
     refit_epochs: int | None = None
     patience: int = 2  # early stopping on the dev split's loss
     q_epochs: int = 8
@@ -504,8 +504,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     # The object memory and goal match are on at this scale: one training with them lifted valid_seen's online
     # GoTo from 9.4% to 17.0% (n = 395, intervals apart) and dev's from 11.2% to 18.7% (docs/evaluation.md,
     # "Memory + goal match at the default scale").
+    # pi_E's refit in the second iteration runs one epoch: on seeds 0 and 1 its first was its best (dev NLL
+    # 3.332 / 3.609, then worse twice), so the same models for two epochs less, ~700 s each on one thread
+    # (docs/experiments/2026-12-21-default-refit-epochs.md); at the quick scale the best refit epoch varies (1-3).
     "default": {"model": {"d_model": 64, "layers": 2, "goal_match": True},
-                "optim": {"max_epochs": 4, "q_epochs": 2, "controller_epochs": 4, "q_init_epochs": 8},
+                "optim": {"max_epochs": 4, "refit_epochs": 1, "q_epochs": 2, "controller_epochs": 4,
+                          "q_init_epochs": 8},
                 "algorithm": {"iterations": 2, "final_q_update": False, "segment_count": "model"},
                 "data": {"max_demos": None, "object_memory": True}},
     "paper": {"model": {"backbone": "minilm"},
