@@ -55,6 +55,16 @@ def test_greedy_labelling_is_q_propose():
                             [None if i[2] is None else list(i[2]) for i in items])
 
 
+def test_labels_batched_by_length_are_those_of_one_item_at_a_time_in_item_order():
+    q = _q()
+    lengths = [(3, None), (1, 2), (4, 1), (1, None), (2, 3), (3, 2), (1, 1)]
+    items = [("put an apple away", tuple(SPECS[:n]), None if m is None else tuple(SPECS[-m:]), "e", i, None)
+             for i, (n, m) in enumerate(lengths)]
+    alone = [label_segments(q, [it], batch=1, show=False)[0] for it in items]
+    assert label_segments(q, items, batch=3, show=False) == alone
+    assert len({len(it[1]) for it in items}) > 2  # batches of mixed lengths, regrouped
+
+
 def test_labelling_reuses_the_batches_a_killed_attempt_recorded(tmp_path):
     q = _q()
     items = [("put an apple away", tuple(SPECS[:2]), None, "e", 0, None),

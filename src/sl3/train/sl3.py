@@ -170,8 +170,8 @@ def dp_align(executor: Any, demo: Demonstration, labels: Sequence[str], obs: Any
 Item = tuple[str, tuple[ActionSpec, ...], tuple[ActionSpec, ...] | None, str, int, str | None]
 LABEL_BATCH = 64
 # what the label phase's progress fingerprint says of its work besides the items: q's greedy argmax in batches
-# of LABEL_BATCH (the words of the runs that could also choose a beam, so that their records stay valid)
-LABEL_WORK = f"batch {LABEL_BATCH} beam 1 rerank False"
+# of LABEL_BATCH items of similar length (the records of runs that batched in item order are not reused)
+LABEL_WORK = f"batch {LABEL_BATCH} beam 1 rerank False by length"
 
 
 def segment_items(demos: Sequence[Demonstration], segs: dict[str, Segmentation], views: ViewsOf | None = None
@@ -199,25 +199,31 @@ def per_demo(demos: Sequence[Demonstration], segs: dict[str, Segmentation], wher
 
 def label_segments(q: Any, items: Sequence[Item], batch: int = LABEL_BATCH, desc: str = "q", show: bool = True,
                    progress_record: PhaseProgress | None = None) -> list[str]:
-    """q's argmax description of each item (§3 "Labeling"), greedy, `batch` items at a time.
+    """q's argmax description of each item (§3 "Labeling"), greedy, `batch` items at a time, in the items'
+    order. Batches hold items of similar length (segment, then next segment): less padding; on the default
+    run's 117,592 unannotated train segments 272 s against 383 s in item order, every label the same
+    (docs/experiments/2026-12-21-default-refit-epochs.md).
 
-    With `progress_record` (open on this work), each finished batch is recorded under its first item's index
-    and the batches an earlier attempt finished are reused."""
-    out: list[str] = []
+    With `progress_record` (open on this work), each finished batch is recorded under the index of its first
+    item and the batches an earlier attempt finished are reused."""
+    order = sorted(range(len(items)), key=lambda i: (len(items[i][1]), -1 if items[i][2] is None else len(items[i][2]), i))
+    out: list[str | None] = [None] * len(items)
     with torch.no_grad():
         for k in progress(range(0, len(items), batch), desc=desc, disable=not show, unit="batch"):
-            chunk = items[k : k + batch]
-            done = progress_record.done.get(str(k)) if progress_record is not None else None
+            ids = order[k : k + batch]
+            chunk = [items[i] for i in ids]
+            done = progress_record.done.get(str(ids[0])) if progress_record is not None else None
             if isinstance(done, list) and len(done) == len(chunk) and all(isinstance(t, str) for t in done):
-                out += done
-                continue
-            views = None if all(c[5] is None for c in chunk) else [c[5] for c in chunk]
-            texts = list(q.propose([c[0] for c in chunk], [list(c[1]) for c in chunk],
-                                   [None if c[2] is None else list(c[2]) for c in chunk], views=views))
-            if progress_record is not None:
-                progress_record.record(str(k), texts)
-            out += texts
-    return out
+                texts = done
+            else:
+                views = None if all(c[5] is None for c in chunk) else [c[5] for c in chunk]
+                texts = list(q.propose([c[0] for c in chunk], [list(c[1]) for c in chunk],
+                                       [None if c[2] is None else list(c[2]) for c in chunk], views=views))
+                if progress_record is not None:
+                    progress_record.record(str(ids[0]), texts)
+            for i, t in zip(ids, texts):
+                out[i] = t
+    return [t for t in out if t is not None]
 
 
 def item_key(item: Item) -> str:
