@@ -9,6 +9,7 @@ from typing import Any
 
 from sl3.cli.common import add_data_arg, device, nonempty_text, nonnegative_int, out_dir, out_file, positive_int, run_dir
 from sl3.errors import UsageError
+from sl3.evaluate.agent import NAV_RETRIES
 
 
 def register(sub: Any) -> None:
@@ -34,10 +35,10 @@ def register(sub: Any) -> None:
     ev.add_argument("--no-grounding", dest="grounded", action="store_false",
                     help="online, let pi_E take its raw argmax action, even on objects out of view (the ablation of "
                          "sl3.sim.grounding; default: only actions on what it can point at)")
-    ev.add_argument("--nav-retries", type=nonnegative_int, default=0, metavar="N",
+    ev.add_argument("--nav-retries", type=nonnegative_int, default=None, metavar="N",
                     help="online and end to end: run a navigation step again, at most N times, where pi_E stopped it "
                          "and nothing the plan's next step names is in view (re-planning after a failed step; "
-                         "default 0)")
+                         f"default {NAV_RETRIES} for ALFRED runs; 0: the paper's protocol)")
     ev.add_argument("--device", default="cpu", type=device, help="where the models run: cpu | cuda | cuda:N (default: cpu)")
     ev.add_argument("--num_threads", "--num-threads", type=positive_int, default=None, metavar="N",
                     help="torch's CPU threads (default: torch's own, one a core). An evaluation runs one step of "

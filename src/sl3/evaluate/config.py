@@ -36,7 +36,8 @@ class EvalConfig:
     subtask protocols, pi_C's step teacher-forced on the gold plan prefix ("controller", the paper's) or
     the human step ("gold"); grounded: pi_E acts only on what it can point at in view (sl3.sim.grounding;
     False for the ablation); nav_retries: how often a navigation step pi_E stopped where the next step names nothing
-    in view is run again (`Agent.nav_retries`, 0: never); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
+    in view is run again (`Agent.nav_retries`; 0: never, the paper's protocol; None: the domain's default,
+    `sl3.evaluate.agent.NAV_RETRIES` for ALFRED, 0 where no check exists); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
     refused-action limit per episode (None: off); device: where the models run."""
 
     split: str = "valid_seen"
@@ -46,7 +47,7 @@ class EvalConfig:
     all_annotations: bool = False
     descriptions: str = "controller"
     grounded: bool = True
-    nav_retries: int = 0
+    nav_retries: int | None = None
     max_subtask_steps: int = MAX_SUBTASK_STEPS
     max_fails: int | None = MAX_FAILS
     device: str = "cpu"
@@ -72,7 +73,8 @@ class EvalConfig:
                              f"--sections: none given; choose from {', '.join(SECTIONS)}")
         if self.descriptions not in DESCRIPTION_SOURCES:
             raise UsageError(f"--descriptions {self.descriptions!r}: expected one of {', '.join(DESCRIPTION_SOURCES)}")
-        if not isinstance(self.nav_retries, int) or isinstance(self.nav_retries, bool) or self.nav_retries < 0:
+        if self.nav_retries is not None and (not isinstance(self.nav_retries, int) or isinstance(self.nav_retries, bool)
+                                             or self.nav_retries < 0):
             raise UsageError(f"--nav-retries {self.nav_retries!r}: expected an integer >= 0")
         for name in ("all_annotations", "grounded"):
             if not isinstance(getattr(self, name), bool):

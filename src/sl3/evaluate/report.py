@@ -22,6 +22,7 @@ from sl3.evaluate.tables import (COLUMNS, FULL_HEADER, avg_rate, counts_row, lad
                                  online_note, pct, subtask_row_full)
 from sl3.policies import policy_class
 from sl3.train.rundir import RunState, how_started, read_metrics, training_seconds
+from sl3.evaluate.agent import NAV_RETRIES
 from sl3.train.config import TrainConfig
 from sl3.io import atomic_write_text, make_dir
 
@@ -31,9 +32,9 @@ log = logging.getLogger(__name__)
 # evaluated on this many trajectories of the split when --limit is not given (None: all of it)
 DEFAULT_LIMITS = {"quick": 60, "micro": 8}
 # what an online evaluation's rollouts are, in the "made_of" of every cached evaluation: pi_C goes on past pi_E's
-# STOP until it ends its plan. Caches of the retired protocol ("step", or none named: from before the key) are
-# evaluated again, never reused.
-ONLINE_PROTOCOL = {"online_until": "plan"}
+# STOP until it ends its plan, and a failed navigation step is run again up to NAV_RETRIES times. Caches of
+# another protocol ("step", no retries, or none named: from before the keys) are evaluated again, never reused.
+ONLINE_PROTOCOL = {"online_until": "plan", "nav_retries": NAV_RETRIES}
 
 
 def default_limit(preset: str) -> int | None:

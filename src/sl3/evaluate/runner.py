@@ -16,7 +16,7 @@ from sl3.alfred.demos import Demonstration, build_demonstrations
 from sl3.alfred.paths import resolve_data_dir
 from sl3.errors import UsageError
 from sl3.io import cache_dir
-from sl3.evaluate.agent import Agent, plan_cap
+from sl3.evaluate.agent import NAV_RETRIES, Agent, plan_cap
 from sl3.evaluate.config import SECTIONS, EvalConfig
 from sl3.logs import summary
 from sl3.train.config import TrainConfig
@@ -51,8 +51,11 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
     if device != "cpu":  # the models are read onto the cpu
         for _, model in policy.models():
             model.to(device)
-    # the grounding mask (sl3.sim.grounding) reads ALFRED's observation rows; other domains act unmasked
-    return Agent(policy.eval(), use_planner, grounded=domain.name == "alfred", max_plan_len=plan_cap(domain)), cfg
+    # the grounding mask (sl3.sim.grounding) and the retry's check read ALFRED's observation rows; other domains
+    # act unmasked and never retry
+    alfred = domain.name == "alfred"
+    return Agent(policy.eval(), use_planner, grounded=alfred, max_plan_len=plan_cap(domain),
+                 nav_retries=NAV_RETRIES if alfred else 0), cfg
 
 
 def check_run_dir(run: str | Path, data: str | None = None) -> None:
@@ -147,7 +150,7 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
         if c.split == DEV_SPLIT:
             raise UsageError(f"--split dev: the held-out train demonstrations are evaluated for ALFRED runs only; "
                              f"{run_dir} is a {TrainConfig.load(run_dir / 'config.json').data.domain} run")
-        if c.nav_retries:
+        if c.nav_retries:  # None: this domain's default, no retries
             raise UsageError(f"--nav-retries: the check reads ALFRED's object rows; {run_dir} is a "
                              f"{TrainConfig.load(run_dir / 'config.json').data.domain} run")
         from sl3.evaluate.closed_loop import evaluate_online_domain
@@ -156,7 +159,8 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
         return evaluate_online_domain(run_dir, c, agent.policy, cfg)
     data_dir = resolve_data_dir(c.data)
     agent, cfg = load_agent(run_dir, data=c.data, device=c.device)
-    agent = Agent(agent.policy, descriptions=c.descriptions, grounded=c.grounded, nav_retries=c.nav_retries)
+    retries = NAV_RETRIES if c.nav_retries is None else c.nav_retries
+    agent = Agent(agent.policy, descriptions=c.descriptions, grounded=c.grounded, nav_retries=retries)
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(c.data))
     if c.split == DEV_SPLIT:
         demos = dev_demos(data_dir, run_dir, c.limit, c.all_annotations)
@@ -167,7 +171,7 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
                                                               demos, domain))
     policy = agent.policy
     out: dict[str, Any] = {"run": str(run_dir), "policy": cfg.algorithm.policy, "split": c.split,
-                           "descriptions": c.descriptions, "grounded": c.grounded, "nav_retries": c.nav_retries,
+                           "descriptions": c.descriptions, "grounded": c.grounded, "nav_retries": retries,
                            "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
     timing: dict[str, float] = {}
     steps, fails = c.max_subtask_steps, c.max_fails
