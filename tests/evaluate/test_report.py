@@ -113,6 +113,40 @@ def test_an_evaluation_cache_of_another_online_protocol_is_not_reused(tmp_path: 
     assert len(calls) == 2 and again == json.loads(cache.read_text())  # the new cache is reused
 
 
+def test_a_cache_of_another_retry_count_is_evaluated_again_for_sl3_and_kept_for_a_flat_policy(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The navigation retries are part of a cached evaluation's key (`made_of`), where they apply: an (SL)^3 run's
+    cache from before the retries (none named) is evaluated again; a flat policy, which has no navigation step
+    to run again, keeps its cache."""
+    import json
+
+    import sl3.evaluate.runner as runner
+    import sl3.train.rundir as run_files
+    from sl3.evaluate.agent import NAV_RETRIES
+    from sl3.evaluate.report import evaluate_variant
+    from sl3.train.config import preset_config
+
+    calls: list[str] = []
+
+    def fake_evaluate(run_dir, config):  # noqa: ANN001, ANN202
+        calls.append(run_dir.name)
+        return {**_evaluation(7), "online": _section(7, 12), "split": config.split}
+
+    monkeypatch.setattr(runner, "evaluate_run", fake_evaluate)
+    monkeypatch.setattr(run_files, "models_fingerprint", lambda run_dir: "fp")
+    before = {"models": "fp", "limit": 60, "online_until": "plan", "sections": ["online"]}
+    for key, policy in (("sl3-10", "sl3"), ("seq2seq2seq", "seq2seq2seq")):
+        run = tmp_path / key
+        run.mkdir()
+        preset_config("micro", {"algorithm.policy": policy}).save(run / "config.json")
+        cache = tmp_path / "eval" / f"{key}.json"
+        cache.parent.mkdir(exist_ok=True)
+        cache.write_text(json.dumps({**_evaluation(3), "split": "valid_seen", "made_of": before}))
+        res = evaluate_variant(run, tmp_path, key, "valid_seen", None, 60, ("online",))
+        assert res["made_of"].get("nav_retries") == (NAV_RETRIES if policy == "sl3" else None)
+    assert calls == ["sl3-10"]
+
+
 def test_table_2a_says_how_the_online_rollouts_ended(tmp_path: Path) -> None:
     from sl3.evaluate.tables import PLAN_NOTE, STEP_NOTE
 

@@ -37,6 +37,17 @@ DEFAULT_LIMITS = {"quick": 60, "micro": 8}
 ONLINE_PROTOCOL = {"online_until": "plan", "nav_retries": NAV_RETRIES}
 
 
+def online_protocol(run_dir: Path) -> dict[str, Any]:
+    """ONLINE_PROTOCOL as it applies to `run_dir`'s policy: a flat policy has no navigation step to run again, so
+    its cached evaluations hold whatever the retries (they are not evaluated again when only those change)."""
+    from sl3.policies import policy_class
+
+    cfg = Path(run_dir) / "config.json"
+    if cfg.exists() and policy_class(TrainConfig.load(cfg).algorithm.policy).flat:
+        return {k: v for k, v in ONLINE_PROTOCOL.items() if k != "nav_retries"}
+    return dict(ONLINE_PROTOCOL)
+
+
 def default_limit(preset: str) -> int | None:
     return DEFAULT_LIMITS.get(preset)
 
@@ -152,7 +163,7 @@ def evaluate_variant(run_dir: Path, out: Path, key: str, split: str, data: str |
     from sl3.train.rundir import models_fingerprint
 
     path = out / "eval" / f"{key}.json"
-    made_of = {"models": models_fingerprint(run_dir), "limit": limit, **ONLINE_PROTOCOL}
+    made_of = {"models": models_fingerprint(run_dir), "limit": limit, **online_protocol(run_dir)}
     if path.exists():
         res = read_json(path, "a cached evaluation", "delete it and run the command again")
         had = res.get("made_of") if isinstance(res.get("made_of"), dict) else {}
