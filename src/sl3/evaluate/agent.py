@@ -28,8 +28,8 @@ MAX_FAILS = 10  # ALFRED's evaluation: an episode ends at its 10th refused actio
 MAX_PLAN_LEN = 20  # plan steps of one episode, where the domain names no cap of its own (ALFRED's)
 MAX_SUBTASK_STEPS = 100  # pi_E's actions for one plan step before the agent moves on
 # the agent's navigation retries on ALFRED (`Agent.nav_retries`; 0 is the paper's protocol): on dev, end to end
-# 10 -> 15 of 118 at the quick scale (two seeds) and 13.1 -> 22.1% / ? at the default scale (seeds 0 / 1, n = 244 /
-# 249), four retries no better than two (docs/experiments/2026-12-21-navigation-retry.md)
+# 10 -> 15 of 118 at the quick scale (two seeds), 65 -> 105 of 493 at the default scale (two seeds, intervals
+# apart), four retries no better than two (docs/experiments/2026-12-21-navigation-retry.md)
 NAV_RETRIES = 2
 
 
