@@ -40,8 +40,6 @@ ONLINE_PROTOCOL = {"online_until": "plan", "nav_retries": NAV_RETRIES}
 def online_protocol(run_dir: Path) -> dict[str, Any]:
     """ONLINE_PROTOCOL as it applies to `run_dir`'s policy: a flat policy has no navigation step to run again, so
     its cached evaluations hold whatever the retries (they are not evaluated again when only those change)."""
-    from sl3.policies import policy_class
-
     cfg = Path(run_dir) / "config.json"
     if cfg.exists() and policy_class(TrainConfig.load(cfg).algorithm.policy).flat:
         return {k: v for k, v in ONLINE_PROTOCOL.items() if k != "nav_retries"}
