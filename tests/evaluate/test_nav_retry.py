@@ -31,12 +31,13 @@ def _classes_in_reach(obs: dict[str, Any]) -> set[str]:
 
 
 def _closed_container_holding(obs: dict[str, Any]) -> bool:
-    from sl3.sim.grounding import _FAR, _FLAG, _INSIDE
+    from sl3.sim.grounding import _FAR, _FLAG
+    from sl3.sim.observation import CONTENTS_COLUMN
 
     f, m = np.asarray(obs["obs_feats"]), np.asarray(obs["obs_mask"], dtype=bool)
     rows = f[m]
     rows = rows[rows[:, _FAR] < 0.5]
-    return bool(((rows[:, _FLAG["openable"]] > 0.5) & (rows[:, _FLAG["open"]] < 0.5) & (rows[:, _INSIDE] > 0)).any())
+    return bool(((rows[:, _FLAG["openable"]] > 0.5) & (rows[:, _FLAG["open"]] < 0.5) & (rows[:, CONTENTS_COLUMN] > 0)).any())
 
 
 def test_the_next_step_is_possible_only_with_what_it_names_in_view(data_dir: Path) -> None:

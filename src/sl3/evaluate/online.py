@@ -21,7 +21,7 @@ from typing import Any, Callable, Sequence
 from sl3.alfred.demos import Demonstration
 from sl3.alfred.records import Trajectory
 from sl3.interface import Observations
-from sl3.evaluate.agent import (MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, run_executor)
+from sl3.evaluate.agent import MAX_FAILS, MAX_SUBTASK_STEPS, Agent, Rollout, expert_observations, run_executor
 from sl3.evaluate.metrics import summarise_by_type
 from sl3.evaluate.planner_steps import planner_goto
 from sl3.logs import progress

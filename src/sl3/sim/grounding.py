@@ -18,7 +18,7 @@ import numpy as np
 
 from sl3.alfred.constants import NAVIGATION_ACTIONS, OBJECT_CLASSES
 from sl3.interface.actions import ActionSpec
-from sl3.sim.observation import FAR_COLUMNS, FLAG_NAMES, NUM_CLASSES, OBJECT_FEATURES
+from sl3.sim.observation import CONTENTS_COLUMN, FAR_COLUMNS, FLAG_NAMES, NUM_CLASSES, OBJECT_FEATURES
 
 _FLAG = {n: NUM_CLASSES + 5 + i for i, n in enumerate(FLAG_NAMES)}  # column of each flag in an object row
 _FAR = OBJECT_FEATURES - len(FAR_COLUMNS)  # the far flag: listed beyond reach, not to be acted on
@@ -132,9 +132,6 @@ def _spec_table(specs: Sequence[ActionSpec]) -> _SpecTable:
     return table
 
 
-_INSIDE = NUM_CLASSES + 5 + len(FLAG_NAMES)  # the number of objects inside / 5, after the flags
-
-
 def named_in_view(obs: Mapping[str, Any], classes: Sequence[str]) -> bool:
     """Whether the observation shows, within reach, an object of one of `classes`, or a closed container with
     something inside (which may hold it: "find the lettuce" ends facing the closed fridge); the observation's
@@ -145,5 +142,5 @@ def named_in_view(obs: Mapping[str, Any], classes: Sequence[str]) -> bool:
     wanted = [_CLASS_INDEX[c] for c in classes if c in _CLASS_INDEX]
     if wanted and np.isin(feats[:, :NUM_CLASSES].argmax(1), wanted).any():
         return True
-    closed = (feats[:, _FLAG["openable"]] > 0.5) & (feats[:, _FLAG["open"]] < 0.5) & (feats[:, _INSIDE] > 0)
+    closed = (feats[:, _FLAG["openable"]] > 0.5) & (feats[:, _FLAG["open"]] < 0.5) & (feats[:, CONTENTS_COLUMN] > 0)
     return bool(closed.any())

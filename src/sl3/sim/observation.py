@@ -75,6 +75,7 @@ MAX_OBJECTS = 40
 _G = NUM_CLASSES  # first geometry column
 _F = NUM_CLASSES + len(GEOMETRY)  # first flag column
 _N = _F + len(FLAG_NAMES)  # contents column
+CONTENTS_COLUMN = _N  # an object row's number of objects inside / 5 (read by sl3.sim.grounding)
 _FAR = _N + 1  # far flag column, then the far distance
 
 # The names of the columns, in order (docs, plots; `sl3.interface.ObservationSpec`).

@@ -207,7 +207,7 @@ def label_segments(q: Any, items: Sequence[Item], batch: int = LABEL_BATCH, desc
     With `progress_record` (open on this work), each finished batch is recorded under the index of its first
     item and the batches an earlier attempt finished are reused."""
     order = sorted(range(len(items)), key=lambda i: (len(items[i][1]), -1 if items[i][2] is None else len(items[i][2]), i))
-    out: list[str | None] = [None] * len(items)
+    out = [""] * len(items)  # every slot filled once: `order` is a permutation of the items
     with torch.no_grad():
         for k in progress(range(0, len(items), batch), desc=desc, disable=not show, unit="batch"):
             ids = order[k : k + batch]
@@ -223,7 +223,7 @@ def label_segments(q: Any, items: Sequence[Item], batch: int = LABEL_BATCH, desc
                     progress_record.record(str(ids[0]), texts)
             for i, t in zip(ids, texts):
                 out[i] = t
-    return [t for t in out if t is not None]
+    return out
 
 
 def item_key(item: Item) -> str:
