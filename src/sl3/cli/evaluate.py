@@ -39,6 +39,9 @@ def register(sub: Any) -> None:
                     help="online and end to end: run a navigation step again, at most N times, where pi_E stopped it "
                          "and nothing the plan's next step names is in view (re-planning after a failed step; "
                          f"default {NAV_RETRIES} for ALFRED runs; 0: the paper's protocol)")
+    ev.add_argument("--no-compose", dest="compose", action="store_false",
+                    help="(SL)^3: plan every goal whole, as the paper's pi_C (default: a goal of several clauses is "
+                         "planned clause by clause and the plans joined; docs/planning.md)")
     ev.add_argument("--device", default="cpu", type=device, help="where the models run: cpu | cuda | cuda:N (default: cpu)")
     ev.add_argument("--num_threads", "--num-threads", type=positive_int, default=None, metavar="N",
                     help="torch's CPU threads (default: torch's own, one a core). An evaluation runs one step of "
@@ -51,6 +54,8 @@ def register(sub: Any) -> None:
     pl.add_argument("goal", metavar="GOAL", type=nonempty_text, help="the goal text (not empty)")
     pl.add_argument("--run", required=True, metavar="RUN", type=run_dir)
     pl.add_argument("--beam", type=positive_int, default=1, help="beam size (>= 1)")
+    pl.add_argument("--no-compose", dest="compose", action="store_false",
+                    help="(SL)^3: plan the goal whole (default: a goal of several clauses clause by clause)")
     pl.add_argument("--device", default="cpu", type=device, help="where the models run (default: cpu)")
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=_plan)
@@ -168,10 +173,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         from sl3.evaluate.runner import load_agent
 
         check_run_dir(args.run)
-        agent, cfg = load_agent(Path(args.run), device=args.device)
+        agent, cfg = load_agent(Path(args.run), device=args.device, compose=args.compose)
         if agent.controller is None:
             raise UsageError(f"--ood needs a controller; the {cfg.algorithm.policy} run has none")
-        res = ood_report(agent.controller)
+        res = ood_report(agent.policy)
         _write(args.out, res)
         emit(res, args.json, render_ood)
         return 0
@@ -181,7 +186,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     config = EvalConfig(split=args.split, data=args.data, limit=args.limit, sections=args.sections,
                         all_annotations=args.all_annotations, descriptions=args.descriptions,
-                        grounded=args.grounded, nav_retries=args.nav_retries, max_fails=args.max_fails,
+                        grounded=args.grounded, nav_retries=args.nav_retries, compose=args.compose,
+                        max_fails=args.max_fails,
                         device=args.device)
     check_run_dir(args.run, args.data)
     res = evaluate_run(Path(args.run), config)
@@ -203,9 +209,11 @@ def _plan(args: argparse.Namespace) -> int:
     from sl3.evaluate.runner import check_run_dir, load_agent
 
     check_run_dir(args.run)
-    agent, cfg = load_agent(Path(args.run), device=args.device)
+    agent, cfg = load_agent(Path(args.run), device=args.device, compose=args.compose)
     plan = agent.plan(args.goal, beam_size=args.beam)
     res: dict = {"goal": args.goal, "plan": plan}
+    if agent.controller is not None and getattr(agent.policy, "compose", False):
+        res["clauses"] = agent.controller.clauses(args.goal)
     if cfg.data.domain == "alfred":  # ALFRED's skill reading of the steps (sl3.evaluate.ood)
         ok, skills = well_formed(plan)
         res.update(skills=skills, well_formed=ok)

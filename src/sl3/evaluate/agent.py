@@ -165,10 +165,11 @@ class Agent:
 
     @torch.no_grad()
     def plan(self, goal: str, beam_size: int = 1) -> list[str]:
-        """pi_C's plan for `goal`: its step descriptions, greedy (beam search with beam_size > 1)."""
+        """pi_C's plan for `goal`: its step descriptions, greedy (beam search with beam_size > 1); (SL)^3 plans a
+        goal of several clauses clause by clause (`SL3Policy.compose`)."""
         if self.controller is None:
             raise UsageError(f"the {self.policy.name} policy has no controller (its plan is the goal itself)")
-        return self.controller.plan(goal, beam_size=beam_size)
+        return self.policy.plans([goal], beam_size=beam_size)[0]
 
     def reset(self, goal: str) -> None:
         """Start an episode of `goal` (an env observation's "mission"): no plan step written yet."""

@@ -37,7 +37,9 @@ class EvalConfig:
     the human step ("gold"); grounded: pi_E acts only on what it can point at in view (sl3.sim.grounding;
     False for the ablation); nav_retries: how often a navigation step pi_E stopped where the next step names nothing
     in view is run again (`Agent.nav_retries`; 0: never, the paper's protocol; None: the domain's default,
-    `sl3.evaluate.agent.NAV_RETRIES` for ALFRED, 0 where no check exists); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
+    `sl3.evaluate.agent.NAV_RETRIES` for ALFRED, 0 where no check exists); compose: free-running plans of a
+    goal of several clauses are written clause by clause (`SL3Policy.compose`; False: the goal whole, the paper's
+    pi_C); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
     refused-action limit per episode (None: off); device: where the models run."""
 
     split: str = "valid_seen"
@@ -48,6 +50,7 @@ class EvalConfig:
     descriptions: str = "controller"
     grounded: bool = True
     nav_retries: int | None = None
+    compose: bool = True
     max_subtask_steps: int = MAX_SUBTASK_STEPS
     max_fails: int | None = MAX_FAILS
     device: str = "cpu"

@@ -443,7 +443,8 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def ood_report(controller: Any, goals: Sequence[OodGoal] = OOD_GOALS, beam_size: int = 1) -> dict[str, Any]:
-    """pi_C's plan for every goal of the set (`controller.plans`, greedy unless beam_size > 1), judged."""
+    """pi_C's plan for every goal of the set (`controller.plans`, greedy unless beam_size > 1; a policy's `plans`
+    composes them clause by clause where it does), judged."""
     ordered = sorted(goals, key=lambda g: CATEGORIES.index(g.category))
     # one batch: greedy decoding costs a decoder pass per token of the longest plan, whatever the batch size
     plans = controller.plans([g.goal for g in ordered], beam_size=beam_size)

@@ -32,17 +32,21 @@ log = logging.getLogger(__name__)
 # evaluated on this many trajectories of the split when --limit is not given (None: all of it)
 DEFAULT_LIMITS = {"quick": 60, "micro": 8}
 # what an online evaluation's rollouts are, in the "made_of" of every cached evaluation: pi_C goes on past pi_E's
-# STOP until it ends its plan, and a failed navigation step is run again up to NAV_RETRIES times. Caches of
-# another protocol ("step", no retries, or none named: from before the keys) are evaluated again, never reused.
-ONLINE_PROTOCOL = {"online_until": "plan", "nav_retries": NAV_RETRIES}
+# STOP until it ends its plan, a failed navigation step is run again up to NAV_RETRIES times, and a goal of several
+# clauses is planned clause by clause. Caches of another protocol ("step", no retries, no composition, or none
+# named: from before the keys) are evaluated again, never reused.
+ONLINE_PROTOCOL = {"online_until": "plan", "nav_retries": NAV_RETRIES, "compose": True}
+# what a flat policy does not have, so its caches hold whatever these are
+_NOT_FLAT = ("nav_retries", "compose")
 
 
 def online_protocol(run_dir: Path) -> dict[str, Any]:
-    """ONLINE_PROTOCOL as it applies to `run_dir`'s policy: a flat policy has no navigation step to run again, so
-    its cached evaluations hold whatever the retries (they are not evaluated again when only those change)."""
+    """ONLINE_PROTOCOL as it applies to `run_dir`'s policy: a flat policy has no navigation step to run again and
+    does not compose its plans, so its cached evaluations hold whatever those are (they are not evaluated again
+    when only those change)."""
     cfg = Path(run_dir) / "config.json"
     if cfg.exists() and policy_class(TrainConfig.load(cfg).algorithm.policy).flat:
-        return {k: v for k, v in ONLINE_PROTOCOL.items() if k != "nav_retries"}
+        return {k: v for k, v in ONLINE_PROTOCOL.items() if k not in _NOT_FLAT}
     return dict(ONLINE_PROTOCOL)
 
 

@@ -34,9 +34,10 @@ DEV_SPLIT = "dev"
 
 
 def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None,
-               device: str = "cpu") -> tuple[Agent, TrainConfig]:
+               device: str = "cpu", compose: bool = True) -> tuple[Agent, TrainConfig]:
     """The run's trained policy (evaluation mode, its models on `device`) as an agent, and the run's
-    config. `data`: the data directory of the domain (default: --data resolution)."""
+    config. `data`: the data directory of the domain (default: --data resolution); `compose`: (SL)^3 plans a
+    goal of several clauses clause by clause (`SL3Policy.compose`)."""
     run_dir = Path(run_dir)
     cpath = run_dir / "config.json"
     if not cpath.exists():
@@ -51,6 +52,8 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
     if device != "cpu":  # the models are read onto the cpu
         for _, model in policy.models():
             model.to(device)
+    if hasattr(policy, "compose"):
+        policy.compose = compose
     # the grounding mask (sl3.sim.grounding) and the retry's check read ALFRED's observation rows; other domains
     # act unmasked and never retry
     alfred = domain.name == "alfred"
@@ -155,10 +158,10 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
                              f"{TrainConfig.load(run_dir / 'config.json').data.domain} run")
         from sl3.evaluate.closed_loop import evaluate_online_domain
 
-        agent, cfg = load_agent(run_dir, data=c.data, device=c.device)
+        agent, cfg = load_agent(run_dir, data=c.data, device=c.device, compose=c.compose)
         return evaluate_online_domain(run_dir, c, agent.policy, cfg)
     data_dir = resolve_data_dir(c.data)
-    agent, cfg = load_agent(run_dir, data=c.data, device=c.device)
+    agent, cfg = load_agent(run_dir, data=c.data, device=c.device, compose=c.compose)
     retries = NAV_RETRIES if c.nav_retries is None else c.nav_retries
     agent = Agent(agent.policy, descriptions=c.descriptions, grounded=c.grounded, nav_retries=retries)
     domain = make_domain(cfg.data.domain, **cfg.data.domain_settings(c.data))
@@ -172,6 +175,7 @@ def _evaluate(run_dir: Path, c: EvalConfig) -> dict[str, Any]:
     policy = agent.policy
     out: dict[str, Any] = {"run": str(run_dir), "policy": cfg.algorithm.policy, "split": c.split,
                            "descriptions": c.descriptions, "grounded": c.grounded, "nav_retries": retries,
+                           "compose": bool(getattr(agent.policy, "compose", False)),
                            "demonstrations": len(demos), "trajectories": len({d.trajectory.task_id for d in demos})}
     timing: dict[str, float] = {}
     steps, fails = c.max_subtask_steps, c.max_fails

@@ -7,22 +7,29 @@ so pi_C(tau_i | tau_<i, g) is the probability of tau_i's tokens and its separato
 decoder prefix tau_<i, and a whole plan costs one decoder pass in training. ``next_descriptions`` forces
 the descriptions so far as the decoder prefix and decodes one more (greedy or beam); END_OF_PLAN ('')
 is returned when the controller ends the plan.
+
+A controller keeps the verbs its training goals begin with (``goal_verbs``, saved as ``goal_verbs.json``):
+``composed_plans`` plans a goal of several clauses one clause at a time (`sl3.models.goal_clauses`).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from torch import Tensor
 
-from sl3.errors import UsageError
+from sl3.errors import DataError, UsageError
+from sl3.io import atomic_write_text, read_json
 from sl3.models.config import ControllerConfig
+from sl3.models.goal_clauses import goal_verbs, split_goal
 from sl3.models.seq2seq import Seq2SeqModel
 from sl3.models.tokenizer import TextTokenizer
 
 END_OF_PLAN = ""
 SEPARATORS = ("|", ";", "/")
+VERBS_FILE = "goal_verbs.json"
 
 
 class Controller(Seq2SeqModel):
@@ -35,8 +42,14 @@ class Controller(Seq2SeqModel):
         tokenizer: TextTokenizer | None = None,
         texts: Iterable[str] | None = None,
         _saved_dir: Path | None = None,
+        goals: Iterable[str] | None = None,
+        verbs: Iterable[str] | None = None,
     ):
+        """``goals``: the training goals, whose first words are the verbs ``composed_plans`` splits clauses at
+        (``verbs`` gives them directly); neither: no verbs, and every goal is planned whole."""
         super().__init__(config, tokenizer=tokenizer, texts=texts, _saved_dir=_saved_dir)
+        self.goal_verbs: frozenset[str] = frozenset(verbs) if verbs is not None else (
+            goal_verbs(goals) if goals is not None else frozenset())
         for sep in SEPARATORS:
             ids = self.tokenizer.encode(sep)
             if len(ids) == 1 and ids[0] != self.tokenizer.unk_id:
@@ -48,6 +61,19 @@ class Controller(Seq2SeqModel):
     @classmethod
     def template_texts(cls) -> list[str]:
         return [" ".join(SEPARATORS)]
+
+    def _save_extra(self, directory: Path) -> None:
+        atomic_write_text(directory / VERBS_FILE, json.dumps(sorted(self.goal_verbs)) + "\n")
+
+    @classmethod
+    def _from_saved(cls, config, tokenizer, directory, **build):
+        path = Path(directory) / VERBS_FILE
+        verbs = None
+        if path.exists():  # a controller saved before 2026-12-22 has none: it plans every goal whole
+            verbs = read_json(path, "the controller's goal verbs", "save the controller again", kind=list)
+            if not all(isinstance(v, str) for v in verbs):
+                raise DataError(f"{path}: must be a JSON list of words (the verbs the training goals begin with)")
+        return cls(config, tokenizer=tokenizer, _saved_dir=directory, verbs=verbs, **build)
 
     def description_ids(self, description: str) -> list[int]:
         """One plan step: the description's tokens (separator characters replaced, truncated), then <sep>."""
@@ -148,3 +174,19 @@ class Controller(Seq2SeqModel):
 
     def plan(self, goal: str, beam_size: int = 1, max_len: int | None = None) -> list[str]:
         return self.plans([goal], beam_size, max_len)[0]
+
+    def clauses(self, goal: str) -> list[str]:
+        """The goal's clauses by the training goals' verbs (`split_goal`); one, the goal, without verbs."""
+        return split_goal(goal, self.goal_verbs) if self.goal_verbs and goal.strip() else [goal]
+
+    def composed_plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
+        """Each goal's plan, a goal of several clauses planned clause by clause (`clauses`) and the clauses'
+        plans joined in order; a goal of one clause gets `plans`'s plan. All clauses decode in one batch."""
+        parts = [self.clauses(g) for g in goals]
+        texts = [c if len(p) > 1 else g for g, p in zip(goals, parts) for c in p]
+        flat = self.plans(texts, beam_size) if texts else []
+        out, i = [], 0
+        for p in parts:
+            out.append([step for plan in flat[i:i + len(p)] for step in plan])
+            i += len(p)
+        return out

@@ -99,6 +99,10 @@ class Policy:
     def has_controller(self) -> bool:
         return "controller" in self.model_names
 
+    def plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
+        """The controller's free-running plan for each goal (greedy; beam search with beam_size > 1)."""
+        return self.controller.plans(goals, beam_size=beam_size)
+
     def describe(self, goal: str, prefix: Sequence[str]) -> str:
         """The description pi_E executes for the step after the plan steps `prefix` (teacher forced: the gold
         steps so far; ALFRED's subgoal evaluation and the offline evaluation)."""

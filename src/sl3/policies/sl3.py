@@ -1,5 +1,9 @@
 """(SL)^3's policy (paper §3): pi_C writes the plan one description at a time, pi_E executes each until
-STOP, q names the segments of unannotated demonstrations during training (Algorithm 1)."""
+STOP, q names the segments of unannotated demonstrations during training (Algorithm 1).
+
+Free running, a goal of several clauses is planned clause by clause (`Controller.composed_plans`,
+docs/planning.md) unless `compose` is off; the teacher-forced protocols (`describe`: pi_C on the gold plan so far)
+read the goal whole, as the paper's pi_C does."""
 
 from __future__ import annotations
 
@@ -14,10 +18,30 @@ class SL3Policy(Policy):
     model_names = MODEL_NAMES
     algorithm = "sl3"
     segments = True
+    compose = True  # plan a goal of several clauses one clause at a time (False: the paper's pi_C, whole goals)
+
+    def plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
+        if not self.compose:
+            return super().plans(goals, beam_size)
+        return self.controller.composed_plans(goals, beam_size=beam_size)
 
     def describe(self, goal: str, prefix: Sequence[str]) -> str:
         return self.controller.next_descriptions([goal], [list(prefix)])[0]
 
     def next_description(self, goal: str, plan: Sequence[str]) -> str | None:
+        if self.compose and len(self.controller.clauses(goal)) > 1:
+            # greedy decoding does not read the world, so the composed plan is written once per goal and
+            # handed out a step at a time; a plan that has left it (none written here does) goes on whole
+            composed = self._composed(goal)
+            if list(plan) == composed[: len(plan)]:
+                return composed[len(plan)] if len(plan) < len(composed) else None
         desc = self.describe(goal, plan)
         return desc if desc.strip() else None  # pi_C ends the plan with an empty step
+
+    def _composed(self, goal: str) -> list[str]:
+        cache: dict[str, list[str]] = self.__dict__.setdefault("_composed_plans", {})
+        if goal not in cache:
+            if len(cache) >= 64:  # an agent acts on one goal at a time: keep the latest few
+                cache.clear()
+            cache[goal] = self.plans([goal])[0]
+        return cache[goal]

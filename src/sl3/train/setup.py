@@ -133,7 +133,7 @@ def build_policy(data: RunData, policy_cls: type[Policy]) -> Policy:
     which = policy_cls.model_names
     models: dict[str, Any] = {}
     if "controller" in which:
-        models["controller"] = Controller(ControllerConfig(backbone=bb), texts=goals + descs)
+        models["controller"] = Controller(ControllerConfig(backbone=bb), texts=goals + descs, goals=goals)
     if "executor" in which:
         spec = data.domain.observation_spec
         m = cfg.model

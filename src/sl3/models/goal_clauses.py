@@ -1,0 +1,143 @@
+"""A goal's clauses, for planning a goal pi_C was never trained on one part at a time (issue 33, "plans for goals
+never seen"; docs/planning.md).
+
+pi_C (paper eq. 1) maps a whole goal to a plan, and a goal that strings together skills its training goals never
+combine ("Heat an apple, then slice it": ALFRED slices first) gets the plan of the nearest training template. Each
+clause alone ("Heat an apple", "slice the apple") is a goal of the kind it was trained on, so the controller can
+plan the clauses one after another and join their plans (`Controller.composed_plans`).
+
+`split_goal` is English surface grammar, domain-free, with one piece of data: the verbs that begin the training
+goals (`goal_verbs`, kept with the controller), which tells "... and put it in the sink" (a new clause) from "a pen
+and a pencil" (one object list). The rules, in order:
+- a leading "To" is dropped; "A after B" is B then A, "A before B" is A then B;
+- clauses part at ";", "then" (", then", "and then") and commas (", and" too);
+- inside a clause, "and" starts a new clause when the next word is a training verb (or a gerund of one);
+- a clause opening with a gerund ("slicing it") gets its verb's base form ("slice it");
+- a clause opening with an article ("the mug in the microwave") borrows the verb before it; a clause of a verb
+  alone ("Clean" in "Clean and cool an apple") borrows the object after it;
+- "it" / "them" name the last clause's object ("the apple"), and "a slice" / "a piece" become "a slice of apple".
+A goal of one clause is planned whole, as pi_C always has. The rules were written on the built-in OOD set and
+then measured, unchanged, on a second set written blind to them (docs/experiments/2026-12-22-controller-composes.md).
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Iterable
+
+DETERMINERS = frozenset({"a", "an", "the", "some", "two", "another", "one"})
+# what ends a verb's object: "put [the apple] in the fridge"
+PREPOSITIONS = frozenset({"in", "on", "into", "onto", "with", "from", "to", "under", "at", "inside", "next", "near",
+                          "back", "beside", "by", "using", "over", "off", "out", "up", "down", "away", "atop",
+                          "behind"})
+MIN_VERB_GOALS = 3  # a word begins at least this many training goals to count as a verb
+_CLAUSE_BREAK = re.compile(r"\s*;\s*|,?\s+and then\s+|,?\s+then\s+|\s*,\s*(?:and\s+)?", re.I)
+_AFTER = re.compile(r"(.*?),?\s+after\s+(.*)", re.I)
+_BEFORE = re.compile(r"(.*?),?\s+before\s+(.*)", re.I)
+_PRONOUN = re.compile(r"\b(it|them)\b")
+_PIECE = re.compile(r"\b(a|one|the) (slice|piece)\b(?! of)")
+
+
+def goal_verbs(goals: Iterable[str], min_count: int = MIN_VERB_GOALS) -> frozenset[str]:
+    """The words that begin at least `min_count` of the goals (a leading "to" skipped), lower case: the
+    training goals' imperative verbs ("put", "heat", "pick", ...)."""
+    counts: Counter[str] = Counter()
+    for goal in goals:
+        words = re.findall(r"[a-z]+", goal.lower())
+        if words and words[0] == "to":
+            words = words[1:]
+        if words:
+            counts[words[0]] += 1
+    return frozenset(w for w, n in counts.items() if n >= min_count) - DETERMINERS
+
+
+def verb_base(word: str, verbs: frozenset[str]) -> str | None:
+    """The training verb a word is a form of ("slicing" -> "slice", "chilling" -> "chill"), None if none."""
+    for cand in (word, word[:-3], word[:-3] + "e", word[:-4], word[:-2], word[:-1], word[:-2] + "e"):
+        if cand in verbs:
+            return cand
+    return None
+
+
+def split_goal(goal: str, verbs: frozenset[str]) -> list[str]:
+    """The goal's clauses in the order they are to be done, each a goal on its own (module docstring); a goal of
+    one clause is returned as its one clause."""
+    return _resolve(_clauses(goal, verbs), verbs)
+
+
+def _clauses(goal: str, verbs: frozenset[str]) -> list[str]:
+    text = goal.strip().rstrip(".!").strip()
+    words = text.split()
+    if words and words[0].lower() == "to":
+        text = " ".join(words[1:])
+    m = _AFTER.match(text)
+    parts = [m.group(2), m.group(1)] if m else [text]
+    if not m and (m := _BEFORE.match(text)):
+        parts = [m.group(1), m.group(2)]
+    out: list[str] = []
+    for part in parts:
+        for piece in _CLAUSE_BREAK.split(part):
+            out += _split_and(piece, verbs)
+    fixed = []
+    for clause in out:
+        w = clause.split()
+        base = verb_base(w[0].lower(), verbs) if w[0].lower().endswith("ing") else None
+        fixed.append(" ".join([base, *w[1:]]) if base else clause)
+    return fixed
+
+
+def _split_and(clause: str, verbs: frozenset[str]) -> list[str]:
+    """ "Scrub the plate and put it away" -> two clauses; "a pen and a pencil" stays one."""
+    pieces: list[str] = []
+    cur: list[str] = []
+    toks = clause.split()
+    for i, tok in enumerate(toks):
+        nxt = toks[i + 1].lower().strip(",") if i + 1 < len(toks) else ""
+        if tok.lower() == "and" and cur and (nxt in verbs or (nxt.endswith("ing") and verb_base(nxt, verbs))):
+            pieces.append(" ".join(cur))
+            cur = []
+        else:
+            cur.append(tok)
+    if cur:
+        pieces.append(" ".join(cur))
+    return [p for p in pieces if p.strip()]
+
+
+def _object(clause: str) -> str:
+    """The verb's object: the words after the first up to a preposition ("Put a potato in ..." -> "a potato")."""
+    words: list[str] = []
+    for tok in clause.split()[1:]:
+        if tok.lower() in PREPOSITIONS and words:
+            break
+        words.append(tok)
+    return " ".join(words)
+
+
+def _noun(phrase: str) -> str:
+    """ "a loaf of bread" -> "bread"; "the apple" -> "apple"."""
+    words = [t for t in phrase.split() if t.lower() not in DETERMINERS]
+    if "of" in words:
+        words = words[words.index("of") + 1:]
+    return " ".join(words)
+
+
+def _resolve(clauses: list[str], verbs: frozenset[str]) -> list[str]:
+    out: list[str] = []
+    last_object: str | None = None
+    last_verb: str | None = None
+    for i, clause in enumerate(clauses):
+        if clause.split()[0].lower() in DETERMINERS and last_verb:
+            clause = f"{last_verb} {clause}"
+        if not _object(clause) and i + 1 < len(clauses):
+            clause = f"{clause} {_object(clauses[i + 1])}"
+        if last_object:
+            noun = _noun(last_object)
+            clause = _PRONOUN.sub("the " + noun, clause)
+            clause = _PIECE.sub(lambda m, noun=noun: f"{m.group(1)} {m.group(2)} of {noun}", clause)
+        obj = _object(clause)
+        if obj and not re.fullmatch(r"(the )?(it|them)", obj):
+            last_object = obj
+        last_verb = clause.split()[0]
+        out.append(clause)
+    return out
