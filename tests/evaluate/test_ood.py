@@ -21,6 +21,7 @@ from sl3.evaluate.ood import (
     Requirement,
     correct,
     failure,
+    heldout_goals,
     judge,
     load_goals,
     normalise_goal,
@@ -269,3 +270,37 @@ def test_sl3_evaluate_ood_json_on_a_tiny_run(tiny_run: Path) -> None:
             assert (row["failure"] is None) == row["correct"]
     assert sum(sum(f["failures"].values()) for c, f in r["by_category"].items() if c != "seen task") == \
         r["checked"] - r["correct"]
+    h = r["held_out"]
+    assert h["set"] == "held-out" and h["goals"] == len(h["plans"]) == 48 and h["checked"] == 46
+
+
+def test_sl3_plan_composes_a_goal_of_several_clauses_unless_told_not_to(tiny_run: Path) -> None:
+    from sl3.models.controller import Controller
+
+    goal = "Heat an apple, then slice it."
+    rc, out, err = run_cli(["plan", goal, "--run", str(tiny_run), "--json"])
+    assert rc == 0, err[-2000:]
+    composed = json.loads(out)
+    rc, out, err = run_cli(["plan", goal, "--run", str(tiny_run), "--json", "--no-compose"])
+    whole = json.loads(out)
+    c = Controller.from_pretrained(tiny_run / "models" / "controller")
+    # the verbs that begin 3 or more of its few training goals, kept with the controller; ", then" parts clauses
+    # whatever the verbs
+    assert c.goal_verbs
+    assert composed["clauses"] == ["Heat an apple", "slice the apple"] and "clauses" not in whole
+    assert composed["plan"] == c.plan("Heat an apple") + c.plan("slice the apple")
+    assert whole["plan"] == c.plan(goal)
+
+
+def test_the_held_out_set_is_sound_for_alfred_and_apart_from_the_built_in_one(data_dir: Path) -> None:
+    constants = json.loads((data_dir / "constants.json").read_text())
+    held = heldout_goals(constants)  # every required skill possible
+    assert len(held) == 48 and sum(g.ood for g in held) == 46
+    assert not {normalise_goal(g.goal) for g in held} & {normalise_goal(g.goal) for g in OOD_GOALS}
+    for split in ("train", "valid_seen"):
+        assert not _goal_texts(data_dir, split) & {normalise_goal(g.goal) for g in held}
+
+
+def test_no_held_out_goal_is_one_of_full_trains_goals(full_data: Path) -> None:
+    texts = _goal_texts(full_data, "train") | _goal_texts(full_data, "valid_seen")
+    assert not texts & {normalise_goal(g.goal) for g in heldout_goals()}

@@ -169,7 +169,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.num_threads)
 
     if args.ood:
-        from sl3.evaluate.ood import ood_report, render_ood
+        from sl3.evaluate.ood import heldout_goals, ood_report, render_ood
         from sl3.evaluate.runner import load_agent
 
         check_run_dir(args.run)
@@ -177,6 +177,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         if agent.controller is None:
             raise UsageError(f"--ood needs a controller; the {cfg.algorithm.policy} run has none")
         res = ood_report(agent.policy)
+        res["held_out"] = {"set": "held-out", **ood_report(agent.policy, heldout_goals())}
         _write(args.out, res)
         emit(res, args.json, render_ood)
         return 0

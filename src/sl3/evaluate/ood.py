@@ -215,6 +215,16 @@ def _check_possible(requires: tuple[Item, ...] | None, forbidden: Requirement | 
 
 
 OOD_GOALS: tuple[OodGoal, ...] = load_goals()
+HELDOUT_GOALS_FILE = "sl3/evaluate/ood_goals_heldout.py"
+
+
+def heldout_goals(constants: Mapping[str, Any] | None = None) -> tuple[OodGoal, ...]:
+    """The second, held-out set (`sl3.evaluate.ood_goals_heldout`), checked as `load_goals` checks the first."""
+    from sl3.evaluate.ood_goals_heldout import OOD_HELDOUT_ENTRIES
+
+    return load_goals(OOD_HELDOUT_ENTRIES, constants, where=HELDOUT_GOALS_FILE)
+
+
 # the goal texts by category, and each goal's requirements (None: impossible): views of OOD_GOALS
 OOD_PROMPTS: dict[str, list[str]] = {c: [g.goal for g in OOD_GOALS if g.category == c] for c in CATEGORIES}
 OOD_REQUIREMENTS: dict[str, tuple[Item, ...] | None] = {g.goal: g.requires for g in OOD_GOALS}
@@ -463,6 +473,15 @@ def _rate(r: dict[str, Any] | None) -> str:
 
 
 def render_ood(r: dict[str, Any]) -> str:
+    """The built-in set's table and plans, then the held-out set's where the result has it."""
+    lines = _render_set(r)
+    if "held_out" in r:
+        lines += ["", f"--- the held-out set ({HELDOUT_GOALS_FILE}, written blind to the clause rules)", "",
+                  *_render_set(r["held_out"])]
+    return "\n".join(lines)
+
+
+def _render_set(r: dict[str, Any]) -> list[str]:
     head = ["category", "goals", "well formed", "correct [95% CI]", "failures"]
     table = []
     for c, f in r["by_category"].items():
@@ -476,7 +495,8 @@ def render_ood(r: dict[str, Any]) -> str:
                   ", ".join(f"{k} {v}" for k, v in o["failures"].items())])
     widths = [max(len(row[i]) for row in [head, *table]) for i in range(len(head))]
     fmt = lambda row: "  ".join(x.ljust(w) for x, w in zip(row, widths)).rstrip()  # noqa: E731
-    lines = [f"{r['correct']} of {r['checked']} OOD plans correct (the skills the goal requires, in order; "
+    name = r.get("set", "built-in")
+    lines = [f"{name} set: {r['correct']} of {r['checked']} OOD plans correct (the skills the goal requires, in order; "
              f"impossible goals and the seen-task control apart); {r['well_formed']} of {r['goals']} plans well formed",
              "", fmt(head), *(fmt(row) for row in table),
              "failures, for the first required skill no step does: missing skill (none of its kind), wrong skill (the "
@@ -491,4 +511,4 @@ def render_ood(r: dict[str, Any]) -> str:
         lines.append(f"[{row['category']}] {row['goal']}  ->  {verdict}")
         for step, sk in zip(row["plan"], row["skills"]):
             lines.append(f"    - {step}    [{sk or 'unparsed'}]")
-    return "\n".join(lines)
+    return lines

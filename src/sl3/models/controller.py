@@ -23,7 +23,7 @@ from torch import Tensor
 from sl3.errors import DataError, UsageError
 from sl3.io import atomic_write_text, read_json
 from sl3.models.config import ControllerConfig
-from sl3.models.goal_clauses import goal_verbs, split_goal
+from sl3.models.goal_clauses import covers, goal_verbs, split_goal
 from sl3.models.seq2seq import Seq2SeqModel
 from sl3.models.tokenizer import TextTokenizer
 
@@ -180,13 +180,18 @@ class Controller(Seq2SeqModel):
         return split_goal(goal, self.goal_verbs) if self.goal_verbs and goal.strip() else [goal]
 
     def composed_plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
-        """Each goal's plan, a goal of several clauses planned clause by clause (`clauses`) and the clauses'
-        plans joined in order; a goal of one clause gets `plans`'s plan. All clauses decode in one batch."""
+        """Each goal's plan: `plans`'s whole plan, unless the goal has several clauses (`clauses`) and that plan
+        misses one or does them out of order (`goal_clauses.covers`); then the clauses' plans joined in order.
+        The whole goals and all clauses decode in one batch."""
         parts = [self.clauses(g) for g in goals]
-        texts = [c if len(p) > 1 else g for g, p in zip(goals, parts) for c in p]
-        flat = self.plans(texts, beam_size) if texts else []
-        out, i = [], 0
-        for p in parts:
-            out.append([step for plan in flat[i:i + len(p)] for step in plan])
+        texts = list(goals) + [c for p in parts if len(p) > 1 for c in p]
+        flat = self.plans(texts, beam_size) if goals else []
+        out, i = [], len(goals)
+        for whole, p in zip(flat, parts):
+            if len(p) == 1:
+                out.append(whole)
+                continue
+            own = flat[i:i + len(p)]
             i += len(p)
+            out.append(whole if covers(whole, p, own) else [step for plan in own for step in plan])
         return out

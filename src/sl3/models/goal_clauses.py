@@ -16,7 +16,10 @@ and a pencil" (one object list). The rules, in order:
 - a clause opening with an article ("the mug in the microwave") borrows the verb before it; a clause of a verb
   alone ("Clean" in "Clean and cool an apple") borrows the object after it;
 - "it" / "them" name the last clause's object ("the apple"), and "a slice" / "a piece" become "a slice of apple".
-A goal of one clause is planned whole, as pi_C always has. The rules were written on the built-in OOD set and
+A goal of one clause is planned whole, as pi_C always has, and so is a goal whose whole plan already does each
+clause (`covers`): pi_C knows its training goals' templates ("Pick up the box and turn on the lamp") better than
+it knows a clause alone, which it plans as a whole task of its own ("pick up the box" -> ... "put the box on the
+shelf"). The rules were written on the built-in OOD set and
 then measured, unchanged, on a second set written blind to them (docs/experiments/2026-12-22-controller-composes.md).
 """
 
@@ -141,3 +144,34 @@ def _resolve(clauses: list[str], verbs: frozenset[str]) -> list[str]:
         last_verb = clause.split()[0]
         out.append(clause)
     return out
+
+
+def _content(text: str) -> set[str]:
+    return set(re.findall(r"[a-z]+", text.lower())) - DETERMINERS - PREPOSITIONS
+
+
+def _normal(step: str) -> str:
+    return " ".join(re.findall(r"[a-z0-9]+", step.lower()))
+
+
+def key_step(plan: list[str], clause: str) -> str | None:
+    """The step of a clause's own plan that does the clause: the one sharing the most content words with it (the
+    first of equals; "Heat an apple" -> "put the apple in the microwave, heat it, take it out"); None for no plan."""
+    words = _content(clause)
+    return max(plan, key=lambda step: len(_content(step) & words), default=None)
+
+
+def covers(whole: list[str], clauses: list[str], plans: list[list[str]]) -> bool:
+    """Whether the goal's whole plan does every clause in order: each clause's key step (`key_step` of its own plan)
+    is a step of the whole plan (the same words), after the previous clause's."""
+    steps = [_normal(s) for s in whole]
+    at = -1
+    for clause, plan in zip(clauses, plans, strict=True):
+        key = key_step(plan, clause)
+        if key is None:
+            return False
+        nxt = next((i for i in range(at + 1, len(steps)) if steps[i] == _normal(key)), None)
+        if nxt is None:
+            return False
+        at = nxt
+    return True

@@ -21,17 +21,21 @@ class SL3Policy(Policy):
     compose = True  # plan a goal of several clauses one clause at a time (False: the paper's pi_C, whole goals)
 
     def plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
-        if not self.compose:
+        if not self.compose or not hasattr(self.controller, "composed_plans"):  # an oracle controller of the tests
             return super().plans(goals, beam_size)
         return self.controller.composed_plans(goals, beam_size=beam_size)
+
+    def composes(self, goal: str) -> bool:
+        """Whether `goal`'s free-running plan is written clause by clause (several clauses, `compose` on)."""
+        return self.compose and hasattr(self.controller, "clauses") and len(self.controller.clauses(goal)) > 1
 
     def describe(self, goal: str, prefix: Sequence[str]) -> str:
         return self.controller.next_descriptions([goal], [list(prefix)])[0]
 
     def next_description(self, goal: str, plan: Sequence[str]) -> str | None:
-        if self.compose and len(self.controller.clauses(goal)) > 1:
+        if self.composes(goal):
             # greedy decoding does not read the world, so the composed plan is written once per goal and
-            # handed out a step at a time; a plan that has left it (none written here does) goes on whole
+            # handed out a step at a time; a plan of other steps (the online protocol's gold prefix) goes on whole
             composed = self._composed(goal)
             if list(plan) == composed[: len(plan)]:
                 return composed[len(plan)] if len(plan) < len(composed) else None

@@ -1,0 +1,171 @@
+"""A goal's clauses (sl3.models.goal_clauses) and the controller that plans them one by one."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sl3.errors import DataError
+from sl3.models.config import BackboneConfig, ControllerConfig
+from sl3.models.controller import VERBS_FILE, Controller
+from sl3.models.goal_clauses import covers, goal_verbs, key_step, split_goal, verb_base
+
+TRAIN_GOALS = ["Put a chilled apple in the sink.", "put the mug on the table", "To heat a potato and put it away.",
+               "Heat the cup.", "heat an egg", "Slice a tomato.", "slice the bread", "slice an apple",
+               "Pick up the pen.", "pick up a book", "pick up the box", "Wash the plate.", "wash a cup", "wash it",
+               "Chill a pan.", "chill the egg", "chill a tomato", "put a pen in the box", "Cool a mug.",
+               "cool the egg", "cool an apple", "Turn on the lamp.", "turn on a lamp", "turn the lamp on",
+               "Set the mug down.", "set a cup down", "set an egg down", "The apple goes in the sink."]
+VERBS = goal_verbs(TRAIN_GOALS)
+
+
+def test_the_verbs_are_the_words_that_begin_enough_training_goals() -> None:
+    # "to" is skipped, articles never count, a word beginning fewer than 3 goals is not a verb
+    assert VERBS == {"put", "heat", "slice", "pick", "wash", "chill", "cool", "turn", "set"}
+    assert goal_verbs([*TRAIN_GOALS, "Put it down."], min_count=4) == {"put"}
+    assert verb_base("slicing", VERBS) == "slice" and verb_base("chilling", VERBS) == "chill"
+    assert verb_base("putting", VERBS) == "put" and verb_base("running", VERBS) is None
+
+
+@pytest.mark.parametrize("goal, clauses", [
+    ("Heat an apple, then slice it.", ["Heat an apple", "slice the apple"]),
+    ("Wash a tomato before slicing it.", ["Wash a tomato", "slice the tomato"]),
+    ("Wash the apple after chilling it.", ["chill it", "Wash the apple"]),  # nothing before to name "it"
+    ("Clean and cool an apple.", ["Clean an apple", "cool an apple"]),
+    ("Cool a loaf of bread, then cut it.", ["Cool a loaf of bread", "cut the bread"]),
+    ("Slice a tomato and chill a slice.", ["Slice a tomato", "chill a slice of tomato"]),
+    ("Scrub the plate and put it on the counter.", ["Scrub the plate", "put the plate on the counter"]),
+    ("Put the apple in the fridge, the tomato in the sink.", ["Put the apple in the fridge",
+                                                             "Put the tomato in the sink"]),
+    ("To heat a potato and put it in the sink.", ["heat a potato", "put the potato in the sink"]),
+    ("Pick up the book; turn on the lamp, and then put the book on the bed.",
+     ["Pick up the book", "turn on the lamp", "put the book on the bed"]),
+])
+def test_a_goal_parts_into_clauses_each_a_goal_on_its_own(goal: str, clauses: list[str]) -> None:
+    assert split_goal(goal, VERBS) == clauses
+
+
+@pytest.mark.parametrize("goal", ["Put a pen and a pencil in the box.", "Put a chilled apple in the sink.",
+                                  "Nuke a mug and a cup.", "Heat the egg"])
+def test_one_clause_stays_whole(goal: str) -> None:
+    # "and" before an article or a word that begins no training goal joins two objects, not two clauses
+    assert split_goal(goal, VERBS) == [goal.rstrip(".")]
+
+
+WORDS = st.sampled_from(["put", "the", "a", "apple", "mug", "in", "sink", "heat", "red", "slice", "box", "it"])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(WORDS, min_size=1, max_size=12))
+def test_a_goal_without_a_clause_break_is_one_clause(words: list[str]) -> None:
+    # no ";" "," "then" "before" "after", and no "and": nothing to part at; "it" has nothing before it to name
+    goal = " ".join(words)
+    assert split_goal(goal, VERBS) == [goal]
+
+
+OBJECTS = ["apple", "mug", "knife", "bread", "egg"]
+PLACES = ["fridge", "sink", "table", "counter"]
+
+
+@pytest.fixture(scope="module")
+def trained() -> tuple[Controller, dict[str, list[str]]]:
+    """A controller overfit to 20 one-clause goals and their plans (as tests/models/test_overfit.py)."""
+    torch.manual_seed(0)
+    goals = [f"put a {o} in the {p}" for o in OBJECTS for p in PLACES]
+    plans = [[f"Find the {o}", f"pick up the {o}", f"put it in the {p}"] for o in OBJECTS for p in PLACES]
+    bb = BackboneConfig(d_model=64, n_heads=4, d_ff=128, dropout=0.0)
+    c = Controller(ControllerConfig(backbone=bb), texts=goals + [d for p in plans for d in p], goals=goals)
+    opt = torch.optim.AdamW(c.parameters(), lr=3e-3, weight_decay=0.0)
+    c.train()
+    for _ in range(150):
+        opt.zero_grad()
+        c.loss(goals, plans).backward()
+        opt.step()
+    c.eval()
+    want = {g: [c.tokenizer.decode(c.tokenizer.encode(d)) for d in p] for g, p in zip(goals, plans)}
+    with torch.no_grad():
+        assert c.plans(goals) == [want[g] for g in goals]
+    return c, want
+
+
+def test_composed_plans_are_the_clauses_plans_joined(trained) -> None:  # noqa: ANN001
+    c, want = trained
+    assert c.goal_verbs == {"put"}
+    two = "put a mug in the sink, then put a egg in the table"
+    three = "put a apple in the fridge and put a knife in the counter; put a bread in the sink"
+    whole = "put a mug in the fridge"
+    with torch.no_grad():
+        got = c.composed_plans([two, whole, three])
+    assert got == [want["put a mug in the sink"] + want["put a egg in the table"], want[whole],
+                   want["put a apple in the fridge"] + want["put a knife in the counter"] + want["put a bread in the sink"]]
+
+
+def test_sl3_walks_the_composed_plan_a_step_at_a_time(trained) -> None:  # noqa: ANN001
+    from sl3.policies.sl3 import SL3Policy
+
+    c, want = trained
+    goal = "put a mug in the sink, then put a egg in the table"
+    policy = SL3Policy(controller=c)
+    with torch.no_grad():
+        plan: list[str] = []
+        while (step := policy.next_description(goal, plan)) is not None:
+            plan.append(step)
+        assert plan == policy.plans([goal])[0] == want["put a mug in the sink"] + want["put a egg in the table"]
+        # teacher forced on a prefix that is not the composed plan's, the goal is read whole
+        assert policy.next_description(goal, ["Go to the moon"]) == (c.next_descriptions([goal], [["Go to the moon"]])[0]
+                                                                     or None)
+        policy.compose = False
+        assert policy.plans([goal]) == c.plans([goal]) and not policy.composes(goal)
+
+
+def _tiny(verbs: frozenset[str] | None = None) -> Controller:
+    torch.manual_seed(0)
+    bb = BackboneConfig(kind="tiny", d_model=32, n_heads=2, d_ff=64)
+    return Controller(ControllerConfig(backbone=bb), texts=TRAIN_GOALS, goals=TRAIN_GOALS,
+                      **({} if verbs is None else {"verbs": verbs}))
+
+
+def test_the_verbs_are_saved_with_the_controller(tmp_path) -> None:  # noqa: ANN001
+    c = _tiny()
+    c.save_pretrained(tmp_path / "c")
+    assert Controller.from_pretrained(tmp_path / "c").goal_verbs == VERBS
+    # a controller saved before the verbs were kept plans every goal whole
+    (tmp_path / "c" / VERBS_FILE).unlink()
+    meta = json.loads((tmp_path / "c" / "config.json").read_text())
+    meta["files_sha256"].pop(VERBS_FILE)
+    (tmp_path / "c" / "config.json").write_text(json.dumps(meta))
+    old = Controller.from_pretrained(tmp_path / "c")
+    assert old.goal_verbs == frozenset() and old.clauses("Heat an apple, then slice it.") == [
+        "Heat an apple, then slice it."]
+
+
+def test_a_damaged_verbs_file_is_one_error_naming_it(tmp_path) -> None:  # noqa: ANN001
+    c = _tiny()
+    c.save_pretrained(tmp_path / "c")
+    c2 = _tiny(verbs=frozenset({"put"}))
+    with pytest.raises(DataError, match=VERBS_FILE):
+        (tmp_path / "c" / VERBS_FILE).write_text(json.dumps({"put": 1}))
+        Controller.from_pretrained(tmp_path / "c")
+    assert c2.goal_verbs == {"put"}
+
+
+HEAT = ["go to the counter", "pick up the apple", "go to the microwave", "put the apple in the microwave, heat it"]
+SLICE = ["go to the counter", "pick up the knife", "slice the apple", "put the knife down"]
+
+
+def test_the_key_step_of_a_clause_is_its_plans_step_sharing_most_words_with_it() -> None:
+    assert key_step(HEAT, "Heat an apple") == "put the apple in the microwave, heat it"
+    assert key_step(SLICE, "slice the apple") == "slice the apple"
+    assert key_step([], "slice the apple") is None
+
+
+def test_a_whole_plan_covers_the_clauses_when_it_does_each_ones_key_step_in_order() -> None:
+    clauses, own = ["Heat an apple", "slice the apple"], [HEAT, SLICE]
+    assert covers(["Go to the counter.", "Put the apple in the microwave; heat it!", "slice the apple"], clauses, own)
+    assert not covers(["slice the apple", "put the apple in the microwave, heat it"], clauses, own)  # out of order
+    assert not covers(SLICE, clauses, own)  # no heating
+    assert not covers(HEAT + SLICE, clauses, [HEAT, []])  # a clause pi_C writes no plan for
