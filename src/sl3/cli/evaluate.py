@@ -41,7 +41,8 @@ def register(sub: Any) -> None:
                          f"default {NAV_RETRIES} for ALFRED runs; 0: the paper's protocol)")
     ev.add_argument("--no-compose", dest="compose", action="store_false",
                     help="(SL)^3: plan every goal whole, as the paper's pi_C (default: a goal of several clauses is "
-                         "planned clause by clause and the plans joined; docs/planning.md)")
+                         "planned clause by clause and the plans joined where no training goal has its clause structure; "
+                         "docs/models.md, 'Goals of several clauses')")
     ev.add_argument("--device", default="cpu", type=device, help="where the models run: cpu | cuda | cuda:N (default: cpu)")
     ev.add_argument("--num_threads", "--num-threads", type=positive_int, default=None, metavar="N",
                     help="torch's CPU threads (default: torch's own, one a core). An evaluation runs one step of "
@@ -55,7 +56,8 @@ def register(sub: Any) -> None:
     pl.add_argument("--run", required=True, metavar="RUN", type=run_dir)
     pl.add_argument("--beam", type=positive_int, default=1, help="beam size (>= 1)")
     pl.add_argument("--no-compose", dest="compose", action="store_false",
-                    help="(SL)^3: plan the goal whole (default: a goal of several clauses clause by clause)")
+                    help="(SL)^3: plan the goal whole (default: a goal of several clauses in a structure no training "
+                         "goal has, clause by clause)")
     pl.add_argument("--device", default="cpu", type=device, help="where the models run (default: cpu)")
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=_plan)
@@ -213,7 +215,7 @@ def _plan(args: argparse.Namespace) -> int:
     agent, cfg = load_agent(Path(args.run), device=args.device, compose=args.compose)
     plan = agent.plan(args.goal, beam_size=args.beam)
     res: dict = {"goal": args.goal, "plan": plan}
-    if agent.controller is not None and getattr(agent.policy, "compose", False):
+    if hasattr(agent.policy, "composes") and agent.policy.composes(args.goal):  # the clauses it was planned by
         res["clauses"] = agent.controller.clauses(args.goal)
     if cfg.data.domain == "alfred":  # ALFRED's skill reading of the steps (sl3.evaluate.ood)
         ok, skills = well_formed(plan)

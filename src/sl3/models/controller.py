@@ -8,8 +8,9 @@ decoder prefix tau_<i, and a whole plan costs one decoder pass in training. ``ne
 the descriptions so far as the decoder prefix and decodes one more (greedy or beam); END_OF_PLAN ('')
 is returned when the controller ends the plan.
 
-A controller keeps the verbs its training goals begin with (``goal_verbs``, saved as ``goal_verbs.json``):
-``composed_plans`` plans a goal of several clauses one clause at a time (`sl3.models.goal_clauses`).
+A controller keeps the verbs its training goals begin with and the clause structures they have
+(``goal_verbs``, ``goal_structures``, saved as ``goal_verbs.json``): ``composed_plans`` plans a goal of several
+clauses in a structure none of them has one clause at a time (`sl3.models.goal_clauses`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from torch import Tensor
 from sl3.errors import DataError, UsageError
 from sl3.io import atomic_write_text, read_json
 from sl3.models.config import ControllerConfig
-from sl3.models.goal_clauses import covers, goal_verbs, split_goal
+from sl3.models.goal_clauses import goal_structures, goal_verbs, split_goal, structure
 from sl3.models.seq2seq import Seq2SeqModel
 from sl3.models.tokenizer import TextTokenizer
 
@@ -44,12 +45,17 @@ class Controller(Seq2SeqModel):
         _saved_dir: Path | None = None,
         goals: Iterable[str] | None = None,
         verbs: Iterable[str] | None = None,
+        structures: Iterable[Sequence[str]] | None = None,
     ):
-        """``goals``: the training goals, whose first words are the verbs ``composed_plans`` splits clauses at
-        (``verbs`` gives them directly); neither: no verbs, and every goal is planned whole."""
+        """``goals``: the training goals, whose first words are the verbs ``clauses`` parts goals at and whose clause
+        structures ``composes`` knows (``verbs`` and ``structures`` give them directly); neither: no verbs, and every
+        goal is planned whole."""
         super().__init__(config, tokenizer=tokenizer, texts=texts, _saved_dir=_saved_dir)
+        goals = list(goals) if goals is not None else None
         self.goal_verbs: frozenset[str] = frozenset(verbs) if verbs is not None else (
             goal_verbs(goals) if goals is not None else frozenset())
+        self.goal_structures: frozenset[tuple[str, ...]] = frozenset(tuple(x) for x in structures) if (
+            structures is not None) else (goal_structures(goals, self.goal_verbs) if goals is not None else frozenset())
         for sep in SEPARATORS:
             ids = self.tokenizer.encode(sep)
             if len(ids) == 1 and ids[0] != self.tokenizer.unk_id:
@@ -63,17 +69,22 @@ class Controller(Seq2SeqModel):
         return [" ".join(SEPARATORS)]
 
     def _save_extra(self, directory: Path) -> None:
-        atomic_write_text(directory / VERBS_FILE, json.dumps(sorted(self.goal_verbs)) + "\n")
+        doc = {"verbs": sorted(self.goal_verbs), "structures": sorted(list(x) for x in self.goal_structures)}
+        atomic_write_text(directory / VERBS_FILE, json.dumps(doc) + "\n")
 
     @classmethod
     def _from_saved(cls, config, tokenizer, directory, **build):
         path = Path(directory) / VERBS_FILE
-        verbs = None
+        extra: dict = {}
         if path.exists():  # a controller saved before 2026-12-22 has none: it plans every goal whole
-            verbs = read_json(path, "the controller's goal verbs", "save the controller again", kind=list)
-            if not all(isinstance(v, str) for v in verbs):
-                raise DataError(f"{path}: must be a JSON list of words (the verbs the training goals begin with)")
-        return cls(config, tokenizer=tokenizer, _saved_dir=directory, verbs=verbs, **build)
+            doc = read_json(path, "the controller's goal verbs and clause structures", "save the controller again")
+            verbs, structures = doc.get("verbs"), doc.get("structures")
+            if not (isinstance(verbs, list) and all(isinstance(v, str) for v in verbs) and isinstance(structures, list)
+                    and all(isinstance(x, list) and all(isinstance(v, str) for v in x) for x in structures)):
+                raise DataError(f"{path}: must be a JSON object with \"verbs\" (a list of words) and \"structures\" "
+                                "(a list of lists of words); save the controller again")
+            extra = {"verbs": verbs, "structures": structures}
+        return cls(config, tokenizer=tokenizer, _saved_dir=directory, **extra, **build)
 
     def description_ids(self, description: str) -> list[int]:
         """One plan step: the description's tokens (separator characters replaced, truncated), then <sep>."""
@@ -179,19 +190,19 @@ class Controller(Seq2SeqModel):
         """The goal's clauses by the training goals' verbs (`split_goal`); one, the goal, without verbs."""
         return split_goal(goal, self.goal_verbs) if self.goal_verbs and goal.strip() else [goal]
 
+    def composes(self, goal: str) -> bool:
+        """Whether the goal is planned clause by clause: it has several clauses, in a structure fewer than 3 of the
+        training goals have (`goal_clauses.goal_structures`)."""
+        parts = self.clauses(goal)
+        return len(parts) > 1 and structure(parts, self.goal_verbs) not in self.goal_structures
+
     def composed_plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
-        """Each goal's plan: `plans`'s whole plan, unless the goal has several clauses (`clauses`) and that plan
-        misses one or does them out of order (`goal_clauses.covers`); then the clauses' plans joined in order.
-        The whole goals and all clauses decode in one batch."""
-        parts = [self.clauses(g) for g in goals]
-        texts = list(goals) + [c for p in parts if len(p) > 1 for c in p]
-        flat = self.plans(texts, beam_size) if goals else []
-        out, i = [], len(goals)
-        for whole, p in zip(flat, parts):
-            if len(p) == 1:
-                out.append(whole)
-                continue
-            own = flat[i:i + len(p)]
+        """Each goal's plan: `plans`'s, or for a goal that `composes`, its clauses' plans joined in order. All
+        whole goals and clauses decode in one batch."""
+        parts = [self.clauses(g) if self.composes(g) else [g] for g in goals]
+        flat = self.plans([c for p in parts for c in p], beam_size) if goals else []
+        out, i = [], 0
+        for p in parts:
+            out.append([step for plan in flat[i:i + len(p)] for step in plan])
             i += len(p)
-            out.append(whole if covers(whole, p, own) else [step for plan in own for step in plan])
         return out

@@ -1,5 +1,5 @@
 """A goal's clauses, for planning a goal pi_C was never trained on one part at a time (issue 33, "plans for goals
-never seen"; docs/planning.md).
+never seen"; docs/models.md, "Goals of several clauses").
 
 pi_C (paper eq. 1) maps a whole goal to a plan, and a goal that strings together skills its training goals never
 combine ("Heat an apple, then slice it": ALFRED slices first) gets the plan of the nearest training template. Each
@@ -16,10 +16,10 @@ and a pencil" (one object list). The rules, in order:
 - a clause opening with an article ("the mug in the microwave") borrows the verb before it; a clause of a verb
   alone ("Clean" in "Clean and cool an apple") borrows the object after it;
 - "it" / "them" name the last clause's object ("the apple"), and "a slice" / "a piece" become "a slice of apple".
-A goal of one clause is planned whole, as pi_C always has, and so is a goal whose whole plan already does each
-clause (`covers`): pi_C knows its training goals' templates ("Pick up the box and turn on the lamp") better than
-it knows a clause alone, which it plans as a whole task of its own ("pick up the box" -> ... "put the box on the
-shelf"). The rules were written on the built-in OOD set and
+A goal of one clause is planned whole, as pi_C always has, and so is a goal whose clause structure (its clauses'
+verbs in order, `structure`) at least 3 training goals have (`goal_structures`): pi_C knows its training goals'
+templates ("Pick up the box and turn on the lamp") better than it knows a clause alone, which it plans as a whole
+task of its own ("pick up the box" -> ... "put the box on the shelf"). The rules were written on the built-in OOD set and
 then measured, unchanged, on a second set written blind to them (docs/experiments/2026-12-22-controller-composes.md).
 """
 
@@ -146,32 +146,25 @@ def _resolve(clauses: list[str], verbs: frozenset[str]) -> list[str]:
     return out
 
 
-def _content(text: str) -> set[str]:
-    return set(re.findall(r"[a-z]+", text.lower())) - DETERMINERS - PREPOSITIONS
+
+def structure(clauses: list[str], verbs: frozenset[str]) -> tuple[str, ...]:
+    """A goal's clause structure: each clause's verb (its training-verb base form where it has one), in order
+    ("Heat an apple, then slice it" -> ("heat", "slice"))."""
+    out = []
+    for clause in clauses:
+        first = clause.split()[0].lower()
+        out.append(verb_base(first, verbs) or first)
+    return tuple(out)
 
 
-def _normal(step: str) -> str:
-    return " ".join(re.findall(r"[a-z0-9]+", step.lower()))
-
-
-def key_step(plan: list[str], clause: str) -> str | None:
-    """The step of a clause's own plan that does the clause: the one sharing the most content words with it (the
-    first of equals; "Heat an apple" -> "put the apple in the microwave, heat it, take it out"); None for no plan."""
-    words = _content(clause)
-    return max(plan, key=lambda step: len(_content(step) & words), default=None)
-
-
-def covers(whole: list[str], clauses: list[str], plans: list[list[str]]) -> bool:
-    """Whether the goal's whole plan does every clause in order: each clause's key step (`key_step` of its own plan)
-    is a step of the whole plan (the same words), after the previous clause's."""
-    steps = [_normal(s) for s in whole]
-    at = -1
-    for clause, plan in zip(clauses, plans, strict=True):
-        key = key_step(plan, clause)
-        if key is None:
-            return False
-        nxt = next((i for i in range(at + 1, len(steps)) if steps[i] == _normal(key)), None)
-        if nxt is None:
-            return False
-        at = nxt
-    return True
+def goal_structures(goals: Iterable[str], verbs: frozenset[str], min_count: int = MIN_VERB_GOALS
+                    ) -> frozenset[tuple[str, ...]]:
+    """The clause structures of several clauses that at least `min_count` of the goals have: the templates pi_C
+    was trained on ("Pick up the box and turn on the lamp": ("pick", "turn"), 188 of ALFRED's train goals)."""
+    counts: Counter[tuple[str, ...]] = Counter()
+    for goal in goals:
+        if goal.strip():
+            clauses = split_goal(goal, verbs)
+            if len(clauses) > 1:
+                counts[structure(clauses, verbs)] += 1
+    return frozenset(k for k, n in counts.items() if n >= min_count)

@@ -2,7 +2,7 @@
 STOP, q names the segments of unannotated demonstrations during training (Algorithm 1).
 
 Free running, a goal of several clauses is planned clause by clause (`Controller.composed_plans`,
-docs/planning.md) unless `compose` is off; the teacher-forced protocols (`describe`: pi_C on the gold plan so far)
+docs/models.md, "Goals of several clauses") unless `compose` is off; the teacher-forced protocols (`describe`: pi_C on the gold plan so far)
 read the goal whole, as the paper's pi_C does."""
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ class SL3Policy(Policy):
         return self.controller.composed_plans(goals, beam_size=beam_size)
 
     def composes(self, goal: str) -> bool:
-        """Whether `goal`'s free-running plan is written clause by clause (several clauses, `compose` on)."""
-        return self.compose and hasattr(self.controller, "clauses") and len(self.controller.clauses(goal)) > 1
+        """Whether `goal`'s free-running plan is written clause by clause (`Controller.composes`, `compose` on)."""
+        return self.compose and hasattr(self.controller, "composes") and self.controller.composes(goal)
 
     def describe(self, goal: str, prefix: Sequence[str]) -> str:
         return self.controller.next_descriptions([goal], [list(prefix)])[0]
