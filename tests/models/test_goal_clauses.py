@@ -12,9 +12,10 @@ from hypothesis import strategies as st
 from sl3.errors import DataError
 from sl3.models.config import BackboneConfig, ControllerConfig
 from sl3.models.controller import VERBS_FILE, Controller
-from sl3.models.goal_clauses import covers, goal_verbs, key_step, split_goal, verb_base
+from sl3.models.goal_clauses import goal_structures, goal_verbs, split_goal, structure, verb_base
 
 TRAIN_GOALS = ["Put a chilled apple in the sink.", "put the mug on the table", "To heat a potato and put it away.",
+               "Heat a mug, then put it in the sink.", "heat an apple and put it down.",
                "Heat the cup.", "heat an egg", "Slice a tomato.", "slice the bread", "slice an apple",
                "Pick up the pen.", "pick up a book", "pick up the box", "Wash the plate.", "wash a cup", "wash it",
                "Chill a pan.", "chill the egg", "chill a tomato", "put a pen in the box", "Cool a mug.",
@@ -26,7 +27,7 @@ VERBS = goal_verbs(TRAIN_GOALS)
 def test_the_verbs_are_the_words_that_begin_enough_training_goals() -> None:
     # "to" is skipped, articles never count, a word beginning fewer than 3 goals is not a verb
     assert VERBS == {"put", "heat", "slice", "pick", "wash", "chill", "cool", "turn", "set"}
-    assert goal_verbs([*TRAIN_GOALS, "Put it down."], min_count=4) == {"put"}
+    assert goal_verbs([*TRAIN_GOALS, "Put it down."], min_count=5) == {"heat"}  # heat begins 5, put 4
     assert verb_base("slicing", VERBS) == "slice" and verb_base("chilling", VERBS) == "chill"
     assert verb_base("putting", VERBS) == "put" and verb_base("running", VERBS) is None
 
@@ -132,11 +133,12 @@ def _tiny(verbs: frozenset[str] | None = None) -> Controller:
 def test_the_verbs_are_saved_with_the_controller(tmp_path) -> None:  # noqa: ANN001
     c = _tiny()
     c.save_pretrained(tmp_path / "c")
-    assert Controller.from_pretrained(tmp_path / "c").goal_verbs == VERBS
+    back = Controller.from_pretrained(tmp_path / "c")
+    assert back.goal_verbs == VERBS and back.goal_structures == c.goal_structures == {("heat", "put")}
     # a controller saved before the verbs were kept plans every goal whole
     (tmp_path / "c" / VERBS_FILE).unlink()
     meta = json.loads((tmp_path / "c" / "config.json").read_text())
-    meta["files_sha256"].pop(VERBS_FILE)
+    meta["files_sha256"].pop(VERBS_FILE)  # as the files of an older controller are
     (tmp_path / "c" / "config.json").write_text(json.dumps(meta))
     old = Controller.from_pretrained(tmp_path / "c")
     assert old.goal_verbs == frozenset() and old.clauses("Heat an apple, then slice it.") == [
@@ -147,25 +149,23 @@ def test_a_damaged_verbs_file_is_one_error_naming_it(tmp_path) -> None:  # noqa:
     c = _tiny()
     c.save_pretrained(tmp_path / "c")
     c2 = _tiny(verbs=frozenset({"put"}))
-    with pytest.raises(DataError, match=VERBS_FILE):
-        (tmp_path / "c" / VERBS_FILE).write_text(json.dumps({"put": 1}))
-        Controller.from_pretrained(tmp_path / "c")
+    for bad in (["put"], {"put": 1}, {"verbs": ["put"], "structures": ["put"]}):
+        (tmp_path / "c" / VERBS_FILE).write_text(json.dumps(bad))
+        with pytest.raises(DataError, match=VERBS_FILE):
+            Controller.from_pretrained(tmp_path / "c")
     assert c2.goal_verbs == {"put"}
 
 
-HEAT = ["go to the counter", "pick up the apple", "go to the microwave", "put the apple in the microwave, heat it"]
-SLICE = ["go to the counter", "pick up the knife", "slice the apple", "put the knife down"]
+
+def test_a_goals_structure_is_its_clauses_verbs_and_the_known_ones_are_those_of_3_training_goals() -> None:
+    assert structure(["Heat an apple", "slicing the apple", "Nuke it"], VERBS) == ("heat", "slice", "nuke")
+    assert goal_structures(TRAIN_GOALS, VERBS) == {("heat", "put")}  # three goals; ("put",) is one clause
+    assert goal_structures(TRAIN_GOALS, VERBS, min_count=4) == frozenset()
 
 
-def test_the_key_step_of_a_clause_is_its_plans_step_sharing_most_words_with_it() -> None:
-    assert key_step(HEAT, "Heat an apple") == "put the apple in the microwave, heat it"
-    assert key_step(SLICE, "slice the apple") == "slice the apple"
-    assert key_step([], "slice the apple") is None
-
-
-def test_a_whole_plan_covers_the_clauses_when_it_does_each_ones_key_step_in_order() -> None:
-    clauses, own = ["Heat an apple", "slice the apple"], [HEAT, SLICE]
-    assert covers(["Go to the counter.", "Put the apple in the microwave; heat it!", "slice the apple"], clauses, own)
-    assert not covers(["slice the apple", "put the apple in the microwave, heat it"], clauses, own)  # out of order
-    assert not covers(SLICE, clauses, own)  # no heating
-    assert not covers(HEAT + SLICE, clauses, [HEAT, []])  # a clause pi_C writes no plan for
+def test_only_a_goal_of_several_clauses_in_an_unknown_structure_is_composed(trained) -> None:  # noqa: ANN001
+    c = _tiny()
+    assert c.composes("Slice an apple, then heat it.") and not c.composes("Heat an apple, then put it in the sink.")
+    assert not c.composes("Heat the apple.")
+    trained_c, _ = trained
+    assert trained_c.goal_structures == frozenset()  # its training goals are all of one clause
