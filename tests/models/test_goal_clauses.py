@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from sl3.errors import DataError
 from sl3.models.config import BackboneConfig, ControllerConfig
 from sl3.models.controller import VERBS_FILE, Controller
-from sl3.models.goal_clauses import goal_structures, goal_verbs, split_goal, structure, verb_base
+from sl3.models.goal_clauses import goal_structures, goal_verbs, read_unknown_verbs, split_goal, structure, verb_base
 
 TRAIN_GOALS = ["Put a chilled apple in the sink.", "put the mug on the table", "To heat a potato and put it away.",
                "Heat a mug, then put it in the sink.", "heat an apple and put it down.",
@@ -169,3 +169,30 @@ def test_only_a_goal_of_several_clauses_in_an_unknown_structure_is_composed(trai
     assert not c.composes("Heat the apple.")
     trained_c, _ = trained
     assert trained_c.goal_structures == frozenset()  # its training goals are all of one clause
+
+
+def test_a_clause_verb_no_training_goal_begins_with_is_read_as_the_one_it_means() -> None:
+    means = {"scrub": "wash", "once": None}.get
+    assert read_unknown_verbs("Scrub the plate and put it away.", VERBS, means) == "wash the plate and put it away."
+    # a training verb, a form of one, an article or a word with no meaning found stays as written
+    for goal in ("Heat the mug, then slicing it.", "the apple in the sink", "Once warm, put it in the sink."):
+        assert read_unknown_verbs(goal, VERBS, means) == goal
+
+
+def test_the_nearest_training_verb_by_the_sentence_encoder() -> None:
+    from sl3.models.word_meaning import NearestVerb
+
+    nearest = NearestVerb(["wash", "cut", "cutting", "heat", "put", "throw"])
+    assert nearest("scrub") == "wash" and nearest("chop") == "cut" and nearest("toss") == "throw"
+    assert nearest("dice") is None  # all-MiniLM-L6-v2 finds it nearer "throw" than "cut", below the threshold
+
+
+def test_a_goal_whose_verb_is_read_as_another_is_planned_as_read(trained) -> None:  # noqa: ANN001
+    c, want = trained
+    c.__dict__["_nearest_verb"] = {"place": "put"}.get  # what the sentence encoder would say, without loading it
+    try:
+        with torch.no_grad():
+            assert c.reading("place a mug in the sink") == "put a mug in the sink" and c.composes("place a mug in the sink")
+            assert c.composed_plans(["place a mug in the sink"]) == [want["put a mug in the sink"]]
+    finally:
+        del c.__dict__["_nearest_verb"]

@@ -24,7 +24,7 @@ from torch import Tensor
 from sl3.errors import DataError, UsageError
 from sl3.io import atomic_write_text, read_json
 from sl3.models.config import ControllerConfig
-from sl3.models.goal_clauses import goal_structures, goal_verbs, split_goal, structure
+from sl3.models.goal_clauses import goal_structures, goal_verbs, read_unknown_verbs, split_goal, structure
 from sl3.models.seq2seq import Seq2SeqModel
 from sl3.models.tokenizer import TextTokenizer
 
@@ -186,20 +186,43 @@ class Controller(Seq2SeqModel):
     def plan(self, goal: str, beam_size: int = 1, max_len: int | None = None) -> list[str]:
         return self.plans([goal], beam_size, max_len)[0]
 
+    def reading(self, goal: str) -> str:
+        """The goal as the controller reads it: a clause's first word that is none of the training verbs is
+        replaced by the training verb it means, where the sentence encoder finds one (`goal_clauses.read_unknown_verbs`,
+        `word_meaning.NearestVerb`; loaded on the first unknown verb); without verbs, the goal."""
+        if not self.goal_verbs or not goal.strip():
+            return goal
+        if "_nearest_verb" not in self.__dict__:
+            from sl3.models.word_meaning import NearestVerb
+
+            self.__dict__["_nearest_verb"] = NearestVerb(self.goal_verbs)
+        return read_unknown_verbs(goal, self.goal_verbs, self.__dict__["_nearest_verb"])
+
     def clauses(self, goal: str) -> list[str]:
-        """The goal's clauses by the training goals' verbs (`split_goal`); one, the goal, without verbs."""
-        return split_goal(goal, self.goal_verbs) if self.goal_verbs and goal.strip() else [goal]
+        """The clauses of the goal as read (`reading`), by the training goals' verbs (`split_goal`); one, the goal,
+        without verbs."""
+        return split_goal(self.reading(goal), self.goal_verbs) if self.goal_verbs and goal.strip() else [goal]
 
     def composes(self, goal: str) -> bool:
-        """Whether the goal is planned clause by clause: it has several clauses, in a structure fewer than 3 of the
-        training goals have (`goal_clauses.goal_structures`)."""
+        """Whether the goal is planned otherwise than whole: it has several clauses in a structure fewer than 3 of
+        the training goals have (`goal_clauses.goal_structures`), or a verb read as another (`reading`)."""
+        if self.reading(goal) != goal:
+            return True
         parts = self.clauses(goal)
         return len(parts) > 1 and structure(parts, self.goal_verbs) not in self.goal_structures
 
     def composed_plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
-        """Each goal's plan: `plans`'s, or for a goal that `composes`, its clauses' plans joined in order. All
-        whole goals and clauses decode in one batch."""
-        parts = [self.clauses(g) if self.composes(g) else [g] for g in goals]
+        """Each goal's plan: `plans`'s for the goal whole; for a goal that `composes`, its clauses' plans joined in
+        order, or, when its clauses are in a known structure, the plan of the goal as read. All whole goals and
+        clauses decode in one batch."""
+        parts = []
+        for g in goals:
+            if not self.composes(g):
+                parts.append([g])
+                continue
+            read, clauses = self.reading(g), self.clauses(g)
+            known = len(clauses) == 1 or structure(clauses, self.goal_verbs) in self.goal_structures
+            parts.append([read] if known else clauses)
         flat = self.plans([c for p in parts for c in p], beam_size) if goals else []
         out, i = [], 0
         for p in parts:

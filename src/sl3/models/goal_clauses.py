@@ -16,7 +16,8 @@ and a pencil" (one object list). The rules, in order:
 - a clause opening with an article ("the mug in the microwave") borrows the verb before it; a clause of a verb
   alone ("Clean" in "Clean and cool an apple") borrows the object after it;
 - "it" / "them" name the last clause's object ("the apple"), and "a slice" / "a piece" become "a slice of apple".
-A goal of one clause is planned whole, as pi_C always has, and so is a goal whose clause structure (its clauses'
+A clause's first word that is no training verb may first be read as one (`read_unknown_verbs`). A goal of one
+clause is planned whole, as pi_C always has, and so is a goal whose clause structure (its clauses'
 verbs in order, `structure`) at least 3 training goals have (`goal_structures`): pi_C knows its training goals'
 templates ("Pick up the box and turn on the lamp") better than it knows a clause alone, which it plans as a whole
 task of its own ("pick up the box" -> ... "put the box on the shelf"). The rules were written on the built-in OOD set and
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 DETERMINERS = frozenset({"a", "an", "the", "some", "two", "another", "one"})
 # what ends a verb's object: "put [the apple] in the fridge"
@@ -168,3 +169,18 @@ def goal_structures(goals: Iterable[str], verbs: frozenset[str], min_count: int 
             if len(clauses) > 1:
                 counts[structure(clauses, verbs)] += 1
     return frozenset(k for k, n in counts.items() if n >= min_count)
+
+
+def read_unknown_verbs(goal: str, verbs: frozenset[str], nearest: Callable[[str], str | None]) -> str:
+    """The goal with each clause's first word that is no training verb (nor a form of one, nor an article)
+    replaced by `nearest(word)`, the training verb it means where there is one ("Chop a head of lettuce." ->
+    "cut a head of lettuce."; `sl3.models.word_meaning.NearestVerb`); unchanged where none is replaced."""
+    out = goal
+    for clause in split_goal(goal, verbs):
+        first = clause.split()[0].lower()
+        if not first.isalpha() or first in DETERMINERS or verb_base(first, verbs):
+            continue
+        meant = nearest(first)
+        if meant:
+            out = re.sub(rf"\b{re.escape(first)}\b", meant, out, count=1, flags=re.I)
+    return out
