@@ -39,8 +39,9 @@ def register(sub: Any) -> None:
                     help="online and end to end: run a navigation step again, at most N times, where pi_E stopped it "
                          "and nothing the plan's next step names is in view (re-planning after a failed step; "
                          f"default {NAV_RETRIES} for ALFRED runs; 0: the paper's protocol)")
-    ev.add_argument("--no-compose", dest="compose", action="store_false",
-                    help="(SL)^3: plan every goal whole, as the paper's pi_C (default: a goal of several clauses is "
+    ev.add_argument("--compose", action=argparse.BooleanOptionalAction, default=None,
+                    help="(SL)^3: --no-compose plans every goal whole, as the paper's pi_C (default for ALFRED runs, "
+                         "off for other domains: a goal of several clauses is "
                          "planned clause by clause and the plans joined where no training goal has its clause structure; "
                          "docs/models.md, 'Goals of several clauses')")
     ev.add_argument("--device", default="cpu", type=device, help="where the models run: cpu | cuda | cuda:N (default: cpu)")
@@ -55,9 +56,9 @@ def register(sub: Any) -> None:
     pl.add_argument("goal", metavar="GOAL", type=nonempty_text, help="the goal text (not empty)")
     pl.add_argument("--run", required=True, metavar="RUN", type=run_dir)
     pl.add_argument("--beam", type=positive_int, default=1, help="beam size (>= 1)")
-    pl.add_argument("--no-compose", dest="compose", action="store_false",
-                    help="(SL)^3: plan the goal whole (default: a goal of several clauses in a structure no training "
-                         "goal has, clause by clause)")
+    pl.add_argument("--compose", action=argparse.BooleanOptionalAction, default=None,
+                    help="(SL)^3: --no-compose plans the goal whole (default for ALFRED runs, off for other domains: a "
+                         "goal of several clauses in a structure no training goal has, clause by clause)")
     pl.add_argument("--device", default="cpu", type=device, help="where the models run (default: cpu)")
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=_plan)

@@ -39,7 +39,7 @@ class EvalConfig:
     in view is run again (`Agent.nav_retries`; 0: never, the paper's protocol; None: the domain's default,
     `sl3.evaluate.agent.NAV_RETRIES` for ALFRED, 0 where no check exists); compose: free-running plans of a
     goal of several clauses are written clause by clause (`SL3Policy.compose`; False: the goal whole, the paper's
-    pi_C); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
+    pi_C; None: the domain's default, on for ALFRED, off elsewhere); max_subtask_steps: pi_E's actions per subtask or plan step; max_fails: ALFRED's
     refused-action limit per episode (None: off); device: where the models run."""
 
     split: str = "valid_seen"
@@ -50,7 +50,7 @@ class EvalConfig:
     descriptions: str = "controller"
     grounded: bool = True
     nav_retries: int | None = None
-    compose: bool = True
+    compose: bool | None = None
     max_subtask_steps: int = MAX_SUBTASK_STEPS
     max_fails: int | None = MAX_FAILS
     device: str = "cpu"

@@ -34,10 +34,11 @@ DEV_SPLIT = "dev"
 
 
 def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None,
-               device: str = "cpu", compose: bool = True) -> tuple[Agent, TrainConfig]:
+               device: str = "cpu", compose: bool | None = None) -> tuple[Agent, TrainConfig]:
     """The run's trained policy (evaluation mode, its models on `device`) as an agent, and the run's
     config. `data`: the data directory of the domain (default: --data resolution); `compose`: (SL)^3 plans a
-    goal of several clauses clause by clause (`SL3Policy.compose`)."""
+    goal of several clauses clause by clause (`SL3Policy.compose`; None: the domain's default, on for ALFRED, where
+    it was measured, off elsewhere)."""
     run_dir = Path(run_dir)
     cpath = run_dir / "config.json"
     if not cpath.exists():
@@ -52,11 +53,11 @@ def load_agent(run_dir: Path, use_planner: bool = False, data: str | None = None
     if device != "cpu":  # the models are read onto the cpu
         for _, model in policy.models():
             model.to(device)
-    if hasattr(policy, "compose"):
-        policy.compose = compose
     # the grounding mask (sl3.sim.grounding) and the retry's check read ALFRED's observation rows; other domains
-    # act unmasked and never retry
+    # act unmasked and never retry; composed plans were measured on ALFRED's goals only
     alfred = domain.name == "alfred"
+    if hasattr(policy, "compose"):
+        policy.compose = alfred if compose is None else compose
     return Agent(policy.eval(), use_planner, grounded=alfred, max_plan_len=plan_cap(domain),
                  nav_retries=NAV_RETRIES if alfred else 0), cfg
 

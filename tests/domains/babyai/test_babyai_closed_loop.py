@@ -143,6 +143,7 @@ def test_sl3_load_acts_in_the_minigrid_env(micro_run: tuple[Path, Path]) -> None
 
     run, cache = micro_run
     agent = sl3.load(run, data=cache)
+    assert agent.policy.compose is False  # composed plans are ALFRED's default only, where they were measured
     dom = BabyAIDomain(cache, level="GoToLocal", demos=40)
     env = dom.make_env()
     obs, _ = env.reset(seed=dom.seed_base("eval") + 7)
