@@ -203,26 +203,25 @@ class Controller(Seq2SeqModel):
         without verbs."""
         return split_goal(self.reading(goal), self.goal_verbs) if self.goal_verbs and goal.strip() else [goal]
 
+    def _parts(self, goal: str) -> list[str]:
+        """What the goal is planned as: its clauses, when it has several in a structure fewer than 3 of the training
+        goals have (`goal_clauses.goal_structures`); else the goal as read (`reading`), whole."""
+        if not self.goal_verbs or not goal.strip():
+            return [goal]
+        read = self.reading(goal)
+        clauses = split_goal(read, self.goal_verbs)
+        if len(clauses) > 1 and structure(clauses, self.goal_verbs) not in self.goal_structures:
+            return clauses
+        return [read]
+
     def composes(self, goal: str) -> bool:
-        """Whether the goal is planned otherwise than whole: it has several clauses in a structure fewer than 3 of
-        the training goals have (`goal_clauses.goal_structures`), or a verb read as another (`reading`)."""
-        if self.reading(goal) != goal:
-            return True
-        parts = self.clauses(goal)
-        return len(parts) > 1 and structure(parts, self.goal_verbs) not in self.goal_structures
+        """Whether the goal is planned otherwise than whole: by its clauses, or with a verb read as another."""
+        return self._parts(goal) != [goal]
 
     def composed_plans(self, goals: Sequence[str], beam_size: int = 1) -> list[list[str]]:
-        """Each goal's plan: `plans`'s for the goal whole; for a goal that `composes`, its clauses' plans joined in
-        order, or, when its clauses are in a known structure, the plan of the goal as read. All whole goals and
-        clauses decode in one batch."""
-        parts = []
-        for g in goals:
-            if not self.composes(g):
-                parts.append([g])
-                continue
-            read, clauses = self.reading(g), self.clauses(g)
-            known = len(clauses) == 1 or structure(clauses, self.goal_verbs) in self.goal_structures
-            parts.append([read] if known else clauses)
+        """Each goal's plan: its parts' plans joined in order (`_parts`: the goal whole, as read, or its clauses).
+        All parts of all goals decode in one batch."""
+        parts = [self._parts(g) for g in goals]
         flat = self.plans([c for p in parts for c in p], beam_size) if goals else []
         out, i = [], 0
         for p in parts:

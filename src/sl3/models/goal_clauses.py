@@ -20,8 +20,9 @@ A clause's first word that is no training verb may first be read as one (`read_u
 clause is planned whole, as pi_C always has, and so is a goal whose clause structure (its clauses'
 verbs in order, `structure`) at least 3 training goals have (`goal_structures`): pi_C knows its training goals'
 templates ("Pick up the box and turn on the lamp") better than it knows a clause alone, which it plans as a whole
-task of its own ("pick up the box" -> ... "put the box on the shelf"). The rules were written on the built-in OOD set and
-then measured, unchanged, on a second set written blind to them (docs/experiments/2026-12-22-controller-composes.md).
+task of its own ("pick up the box" -> ... "put the box on the shelf"). The splitting rules were written on the built-in OOD set and
+then measured, unchanged, on a second set written blind to them; the structure check and the verb reading were
+chosen after that measurement (docs/experiments/2026-12-22-controller-composes.md).
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ def verb_base(word: str, verbs: frozenset[str]) -> str | None:
 def split_goal(goal: str, verbs: frozenset[str]) -> list[str]:
     """The goal's clauses in the order they are to be done, each a goal on its own (module docstring); a goal of
     one clause is returned as its one clause."""
-    return _resolve(_clauses(goal, verbs), verbs)
+    return _resolve(_clauses(goal, verbs))
 
 
 def _clauses(goal: str, verbs: frozenset[str]) -> list[str]:
@@ -126,7 +127,7 @@ def _noun(phrase: str) -> str:
     return " ".join(words)
 
 
-def _resolve(clauses: list[str], verbs: frozenset[str]) -> list[str]:
+def _resolve(clauses: list[str]) -> list[str]:
     out: list[str] = []
     last_object: str | None = None
     last_verb: str | None = None
